@@ -1,0 +1,105 @@
+"""A UAV's belief: its probability map and its tracks, as a pure step machine.
+
+Theory of operation. A belief is at a step ``k``. ``advance(k + 1)``
+propagates the map's uncertainty one step (eq. 14.2 or 14.5) and predicts
+the tracks to ``k + 1``. ``apply(record)`` folds one observation record in:
+the Bayes no-detection update over the record's footprint (recomputed from
+its pose and gimbal), the record's detections into the tracker (associated,
+updated, initiated), and each updated track's Gaussian imprint on the map.
+
+A record of the belief's own step is exact. A record of an earlier step
+(a late radio message) is applied at the belief's current step, as the
+chapter's broadcast scheme does: what arrives is used when it arrives.
+Everything is deterministic: the same records in the same order give the
+same bits. ``copy()`` is deep, so a belief can be checkpointed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.records import ObsRecord
+from swarm.core import probmap
+from swarm.core.camera import CameraPose, footprint_cells
+from swarm.core.grid import Grid
+from swarm.core.tracker import Tracker, TrackerParams, TrackerState
+from swarm.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class BeliefModel:
+    """Everything a belief needs that does not change during a run."""
+
+    grid: Grid
+    propagation: probmap.Propagation
+    tracker: Tracker
+    alpha: float
+    beta: float
+    imprint_min_sigma_m: float
+    cameras: dict[str, tuple[float, float]]  # uav id -> (fov_rad, range_m)
+
+    @classmethod
+    def from_scenario(cls, sc: Scenario) -> "BeliefModel":
+        m, t = sc.mission, sc.tracking
+        params = TrackerParams(
+            dt_s=m.dt_s,
+            process_noise_mps2=t.accel_psd_m2ps3,
+            meas_sigma_m=max(sc.sensor.position_sigma_m, 0.5),
+            gate_chi2=t.gate_chi2,
+            confirm_hits=t.confirm_hits,
+            confirm_window=t.confirm_window,
+            lost_sigma_m=t.lost_sigma_m,
+            init_speed_sigma_mps=m.target_max_speed_mps,
+        )
+        return cls(
+            grid=Grid(m.size_m, m.cell_m),
+            propagation=probmap.Propagation.for_mission(m.target_max_speed_mps, m.dt_s, m.cell_m),
+            tracker=Tracker(params),
+            alpha=sc.sensor.alpha,
+            beta=sc.sensor.beta,
+            imprint_min_sigma_m=t.imprint_min_sigma_m,
+            cameras={u.id: (math.radians(u.camera.fov_deg), u.camera.range_m) for u in sc.uavs},
+        )
+
+    def footprint(self, rec: ObsRecord) -> np.ndarray:
+        fov_rad, range_m = self.cameras[rec.origin]
+        p, g = rec.pose, rec.gimbal
+        cam = CameraPose(p.x_m, p.y_m, p.h_m, p.heading_rad, g.pan_rad, g.tilt_rad)
+        return footprint_cells(self.grid, cam, fov_rad, range_m)
+
+
+@dataclass
+class Belief:
+    step: int
+    q: np.ndarray
+    tracks: TrackerState
+
+    @classmethod
+    def initial(cls, model: BeliefModel) -> "Belief":
+        return cls(step=0, q=probmap.new_map(model.grid), tracks=TrackerState([]))
+
+    def copy(self) -> "Belief":
+        return Belief(self.step, self.q.copy(), self.tracks.copy())
+
+    def advance(self, model: BeliefModel, step: int) -> list[str]:
+        """Propagate to ``step``; return the ids of confirmed tracks lost on the way."""
+        while self.step < step:
+            probmap.propagate(self.q, model.propagation)  # (14.2) / (14.5)
+            self.step += 1
+        return [t.id for t in model.tracker.predict_to(self.tracks, self.step)]
+
+    def apply(self, model: BeliefModel, rec: ObsRecord) -> list[str]:
+        """Fold one record in; return the ids of the tracks it updated."""
+        probmap.bayes_no_detection(self.q, model.footprint(rec), model.alpha, model.beta)
+        if len(rec.detections) == 0:
+            return []
+        updated = model.tracker.update(self.tracks, self.step, rec.detections, rec.origin)
+        by_id = {t.id: t for t in self.tracks.tracks}
+        for tid in updated:
+            track = by_id[tid]
+            sigma = max(track.sigma_m, model.imprint_min_sigma_m)
+            probmap.imprint(self.q, model.grid, (float(track.x[0]), float(track.x[1])), sigma)
+        return updated

@@ -1,0 +1,175 @@
+"""The UAV agent's brain: observation and radio in, command and radio out.
+
+Sans-IO, like h11's ``Connection``: :meth:`AgentBrain.step` takes the
+onboard observation of step k and the radio bundles delivered at step k (the
+driver hands them in canonical order, but the brain sorts them again by
+sender and step), and returns the command for k and the one radio bundle of
+step k. No clock, no sockets, no global random state.
+
+Per step:
+1. fold the peers' records into the belief (the chapter's broadcast scheme:
+   apply what arrives, when it arrives);
+2. advance the belief to k (uncertainty propagation, track prediction);
+3. fold the UAV's own record of k in;
+4. decide: confirmed tracks are split into as many groups as there are live
+   UAVs and assigned to the nearest UAVs (section 14.4.2); a UAV with a
+   group is in "target_tracking" (standoff orbit, gimbal on the group), the
+   others search by eq. 14.6 with the gimbal straight down, in
+   "fly_to_search_area" until they first reach their search area and
+   "global_search" after.
+
+CHOICE: UAV number i (ids sorted) searches area i mod (number of areas);
+``v_c`` keeps the UAV in that area and in the flying zone (the sum of both
+pushes, normalised); a
+peer is live while its bundles keep arriving (heard within ``PEER_TIMEOUT_S``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from agents.belief import Belief, BeliefModel
+from agents.records import Command, Gimbal, ObsRecord, Pose, RadioBundle
+from swarm.core import guidance as gd
+from swarm.core.allocation import assign_groups, group_targets
+from swarm.core.camera import CameraPose, ground_radius_m, look_angles, seen
+from swarm.core.tracker import Track
+from swarm.scenario import Scenario, SearchArea
+
+PEER_TIMEOUT_S = 5.0
+ORBIT_RANGE_FRACTION = 0.8  # the orbit stays within this share of the camera's ground radius
+
+
+@dataclass(frozen=True)
+class PeerInfo:
+    pose: Pose
+    step: int
+    mode: str
+
+
+@dataclass
+class Aim:
+    track_id: str | None = None
+    since_step: int = 0
+
+
+class AgentBrain:
+    def __init__(self, scenario: Scenario, uav_id: str, model: BeliefModel | None = None) -> None:
+        self.sc = scenario
+        self.id = uav_id
+        self.spec = next(u for u in scenario.uavs if u.id == uav_id)
+        self.model = model or BeliefModel.from_scenario(scenario)
+        order = sorted(u.id for u in scenario.uavs)
+        self.area = scenario.search_areas[order.index(uav_id) % len(scenario.search_areas)]
+        m = scenario.mission
+        self.zone = SearchArea("rect", min_m=m.flying_zone_min_m, max_m=m.flying_zone_max_m)
+        grid = self.model.grid
+        cx, cy = np.meshgrid(grid.centres_x, grid.centres_y)
+        self.area_mask = self.area.contains(cx, cy).astype(float)
+        cam = self.spec.camera
+        self.fov_rad = math.radians(cam.fov_deg)
+        inner_m = self.spec.altitude_m * math.tan(self.fov_rad / 2)
+        self.segments = gd.Segments.build(
+            inner_m,
+            inner_m + self.spec.speed_mps * scenario.guidance.lookahead_s,
+            math.radians(scenario.guidance.segment_width_deg),
+            grid.cell_m,
+        )
+        self.belief = Belief.initial(self.model)
+        self.peers: dict[str, PeerInfo] = {}
+        self.mode = "fly_to_search_area"
+        self.entered_area = False
+        self.aim = Aim()
+        self.seq = 0
+        self.lost: list[tuple[int, str]] = []
+
+    # --- the step ----------------------------------------------------------
+    def step(
+        self, step: int, pose: Pose, gimbal: Gimbal, detections: np.ndarray, inbox: Sequence[RadioBundle]
+    ) -> tuple[Command, RadioBundle]:
+        for bundle in sorted(inbox, key=lambda b: (b.sender, b.step)):
+            if bundle.sender == self.id:
+                continue
+            self.peers[bundle.sender] = PeerInfo(bundle.pose, bundle.step, bundle.mode)
+            for rec in bundle.records:
+                self.belief.apply(self.model, rec)
+        self.lost += [(step, tid) for tid in self.belief.advance(self.model, step)]
+        own = ObsRecord(self.id, self.seq, step, pose, gimbal, np.asarray(detections, dtype=float).reshape(-1, 2))
+        self.seq += 1
+        self.belief.apply(self.model, own)
+        command = self._decide(step, pose)
+        return command, RadioBundle(self.id, step, pose, self.mode, (own,))
+
+    def confirmed_tracks(self) -> list[Track]:
+        return self.model.tracker.confirmed(self.belief.tracks)
+
+    # --- decisions ---------------------------------------------------------
+    def _live_uavs(self, step: int, pose: Pose) -> list[tuple[str, np.ndarray]]:
+        timeout = int(round(PEER_TIMEOUT_S / self.sc.mission.dt_s))
+        live = [(pid, p.pose.xy) for pid, p in self.peers.items() if step - p.step <= timeout]
+        return sorted(live + [(self.id, pose.xy)], key=lambda item: item[0])
+
+    def _decide(self, step: int, pose: Pose) -> Command:
+        tracks = self.confirmed_tracks()
+        if tracks:
+            uavs = self._live_uavs(step, pose)
+            positions = np.array([t.x[:2] for t in tracks])
+            groups = group_targets(positions, len(uavs))
+            mine = assign_groups(np.array([xy for _, xy in uavs]), groups).get(
+                [uid for uid, _ in uavs].index(self.id)
+            )
+            if mine is not None:
+                self.mode = "target_tracking"
+                return self._track(step, pose, [tracks[i] for i in groups[mine].members])
+        self.aim = Aim()
+        return self._search(step, pose)
+
+    def _search(self, step: int, pose: Pose) -> Command:
+        xy = pose.xy
+        if not self.entered_area and bool(self.area.contains(np.array([xy[0]]), np.array([xy[1]]))[0]):
+            self.entered_area = True
+        self.mode = "global_search" if self.entered_area else "fly_to_search_area"
+        g = self.sc.guidance
+        v_g, _ = gd.goal_vector(xy, pose.heading_rad, self.segments, self.model.grid, self.belief.q * self.area_mask)
+        others = [p.pose.xy for _, p in sorted(self.peers.items())]
+        v_uav = gd.repulsion_vector(xy, others, g.uav_comfort_m)
+        v_c = gd.unit(
+            gd.containment_vector(xy, self.area.distance_inside, self.area.nearest_point, g.boundary_comfort_m)
+            + gd.containment_vector(xy, self.zone.distance_inside, self.zone.nearest_point, g.boundary_comfort_m)
+        )
+        heading = gd.search_heading(g.weights, v_g, v_uav, v_c, pose.heading_rad)
+        return Command(self.id, step, heading, 0.0, 0.0)
+
+    def _track(self, step: int, pose: Pose, members: list[Track]) -> Command:
+        centre = np.mean([t.x[:2] for t in members], axis=0)
+        velocity = np.mean([t.x[2:] for t in members], axis=0)
+        speed = max(float(np.hypot(t.x[2], t.x[3])) for t in members)
+        spec = self.spec
+        max_r = ORBIT_RANGE_FRACTION * ground_radius_m(spec.altitude_m, spec.camera.range_m)
+        radius = gd.orbit_radius_m(spec.min_turn_radius_m, speed, spec.speed_mps, max_r)
+        heading = gd.orbit_heading(pose.xy, centre, velocity, radius, spec.speed_mps)
+        pan, tilt = self._point(step, pose, members, centre)
+        return Command(self.id, step, heading, pan, tilt)
+
+    def _point(self, step: int, pose: Pose, members: list[Track], centre: np.ndarray) -> tuple[float, float]:
+        """Gimbal on the group's centre when all fit in view, else on the most
+        uncertain member, held for at least ``dwell_s``."""
+        xyh = (pose.x_m, pose.y_m, pose.h_m)
+        pan, tilt = look_angles(xyh, pose.heading_rad, (float(centre[0]), float(centre[1])))
+        cam = CameraPose(pose.x_m, pose.y_m, pose.h_m, pose.heading_rad, pan, tilt)
+        points = np.array([t.x[:2] for t in members])
+        if bool(seen(points, cam, self.fov_rad, self.spec.camera.range_m).all()):
+            self.aim = Aim()
+            return pan, tilt
+        dwell_steps = int(round(self.sc.tracking.dwell_s / self.sc.mission.dt_s))
+        ids = [t.id for t in members]
+        if self.aim.track_id not in ids or step - self.aim.since_step >= dwell_steps:
+            worst = max(members, key=lambda t: (t.sigma_m, t.id))
+            if worst.id != self.aim.track_id:
+                self.aim = Aim(worst.id, step)
+        target = members[ids.index(self.aim.track_id)]
+        return look_angles(xyh, pose.heading_rad, (float(target.x[0]), float(target.x[1])))

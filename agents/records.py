@@ -1,0 +1,71 @@
+"""Values that pass between the world and the UAVs, and between UAVs.
+
+Frozen and plain, so that the in-process driver and (later) the wire carry
+exactly the same things. Angles in radians; positions in metres in the map
+frame (origin at the lower-left corner).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+MODES = ("fly_to_search_area", "global_search", "target_tracking")
+
+
+@dataclass(frozen=True)
+class Pose:
+    x_m: float
+    y_m: float
+    h_m: float
+    heading_rad: float
+
+    @property
+    def xy(self) -> np.ndarray:
+        return np.array([self.x_m, self.y_m])
+
+
+@dataclass(frozen=True)
+class Gimbal:
+    pan_rad: float  # relative to the heading
+    tilt_rad: float  # from nadir
+
+
+@dataclass(frozen=True, eq=False)
+class ObsRecord:
+    """One UAV's observation of one step: what its camera saw.
+
+    The footprint is not stored: it is recomputed from pose and gimbal, so a
+    record is small and every receiver derives the same cells.
+    ``detections`` has shape (N, 2) and carries no target identity.
+    """
+
+    origin: str
+    seq: int
+    step: int
+    pose: Pose
+    gimbal: Gimbal
+    detections: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class RadioBundle:
+    """The one radio message a UAV sends each step (DESIGN.md section 2)."""
+
+    sender: str
+    step: int
+    pose: Pose
+    mode: str
+    records: tuple[ObsRecord, ...]
+
+
+@dataclass(frozen=True)
+class Command:
+    """A UAV's command to its autopilot and gimbal for one step."""
+
+    uav: str
+    step: int
+    heading_rad: float  # desired; the airframe turns toward it at its limit
+    pan_rad: float
+    tilt_rad: float

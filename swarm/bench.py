@@ -1,0 +1,110 @@
+"""``swarm bench``: speed figures measured in one run, printed as one JSON object.
+
+Timings are medians of repeated runs (``time.perf_counter``); ratios are
+taken between figures of the same run, since these machines are shared and
+noisy. Keys (later work adds its own):
+
+- ``map_step_chapter_s`` / ``map_step_4096_s``: one map step (uncertainty
+  propagation + the footprint's Bayes update) on the chapter's 128 x 76 grid
+  and on 4096 x 4096 cells;
+- ``copy_4096_s``: ``ndarray.copy()`` of that 4096 x 4096 array, the
+  memory-bandwidth floor;
+- ``transcription_chapter_s``: a direct cell-by-cell transcription of the
+  chapter's equations on the chapter's grid;
+- ``mission_realtime_factor``: simulated over wall time of the default
+  mission in process.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+from swarm import scenario as scn
+from swarm.core import probmap, probmap_reference
+from swarm.core.camera import CameraPose, footprint_cells
+from swarm.core.grid import Grid
+from swarm.core.rng import rng_for
+
+
+def _median_s(fn: Callable[[], Any], repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def _searched_map(grid: Grid, seed: int) -> np.ndarray:
+    """A map as it looks mid-mission: mostly 0.5, with searched swaths of lower values."""
+    rng = rng_for(seed, "bench", "map")
+    q = probmap.new_map(grid)
+    mask = rng.random(grid.shape) < 0.3
+    q[mask] = rng.choice([0.0, 0.075, 0.15, 0.3, 0.8], size=int(mask.sum()))
+    return q
+
+
+def _map_step_fn(grid: Grid, sc: scn.Scenario) -> tuple[Callable[[], None], np.ndarray]:
+    m, uav = sc.mission, sc.uavs[0]
+    prop = probmap.Propagation.for_mission(m.target_max_speed_mps, m.dt_s, grid.cell_m)
+    q = _searched_map(grid, sc.seed)
+    fov = math.radians(uav.camera.fov_deg)
+    pose = CameraPose(grid.size_m[0] / 2, grid.size_m[1] / 2, uav.altitude_m, 0.3, 0.0, 0.0)
+
+    def step() -> None:
+        probmap.propagate(q, prop)  # (14.5)
+        cells = footprint_cells(grid, pose, fov, uav.camera.range_m)
+        probmap.bayes_no_detection(q, cells, sc.sensor.alpha, sc.sensor.beta)
+
+    return step, q
+
+
+def bench_map(sc: scn.Scenario, quick: bool) -> dict[str, float]:
+    chapter = Grid(sc.mission.size_m, sc.mission.cell_m)
+    big = Grid((4096 * sc.mission.cell_m, 4096 * sc.mission.cell_m), sc.mission.cell_m)
+    step_chapter, q_chapter = _map_step_fn(chapter, sc)
+    step_big, q_big = _map_step_fn(big, sc)
+    out = {
+        "map_step_chapter_s": _median_s(step_chapter, 50 if quick else 500),
+        "map_step_4096_s": _median_s(step_big, 3 if quick else 15),
+        "copy_4096_s": _median_s(q_big.copy, 3 if quick else 15),
+    }
+    out["transcription_chapter_s"] = _median_s(_transcription_fn(chapter, sc, q_chapter), 2 if quick else 5)
+    out["map_step_4096_vs_copy"] = out["map_step_4096_s"] / out["copy_4096_s"]
+    out["transcription_vs_map_step_chapter"] = out["transcription_chapter_s"] / out["map_step_chapter_s"]
+    return out
+
+
+def _transcription_fn(grid: Grid, sc: scn.Scenario, q: np.ndarray) -> Callable[[], None]:
+    m, uav = sc.mission, sc.uavs[0]
+    prop = probmap.Propagation.for_mission(m.target_max_speed_mps, m.dt_s, grid.cell_m)
+    rows = q.tolist()
+    fov = math.radians(uav.camera.fov_deg)
+    pose = CameraPose(grid.size_m[0] / 2, grid.size_m[1] / 2, uav.altitude_m, 0.3, 0.0, 0.0)
+
+    def step() -> None:
+        new = probmap_reference.transcription_propagate(rows, prop)
+        probmap_reference.transcription_footprint_update(new, grid, pose, fov, uav.camera.range_m, sc.sensor.alpha, sc.sensor.beta)
+
+    return step
+
+
+def bench_mission(sc: scn.Scenario) -> dict[str, float]:
+    from swarm.lockstep import run_inproc
+
+    result = run_inproc(sc)
+    sim_s = len(result.recorder.rows) * sc.mission.dt_s
+    return {"mission_wall_s": result.wall_time_s, "mission_realtime_factor": sim_s / result.wall_time_s}
+
+
+def run_bench(quick: bool = False) -> dict[str, Any]:
+    sc = scn.load(None)
+    out: dict[str, Any] = {}
+    out.update(bench_map(sc, quick))
+    out.update(bench_mission(sc))
+    return {k: (round(v, 9) if isinstance(v, float) else v) for k, v in out.items()}

@@ -1,0 +1,61 @@
+"""Geometry of the probability map's grid (PAPER.md section 2).
+
+The area ``0 <= x <= B_x, 0 <= y <= B_y`` is cut into square cells of side
+``cell_m``. Arrays over the grid have shape ``(ny, nx)`` and are indexed
+``q[iy, ix]``; cell ``(iy, ix)`` has its centre at
+``((ix + 0.5) * cell_m, (iy + 0.5) * cell_m)``. Flat indices are
+``iy * nx + ix`` (row-major, as numpy's ``ravel``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Grid:
+    size_m: tuple[float, float]
+    cell_m: float
+
+    @property
+    def nx(self) -> int:
+        return int(round(self.size_m[0] / self.cell_m))
+
+    @property
+    def ny(self) -> int:
+        return int(round(self.size_m[1] / self.cell_m))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.ny, self.nx)
+
+    @cached_property
+    def centres_x(self) -> np.ndarray:
+        """x of each column's centre, shape (nx,)."""
+        return (np.arange(self.nx) + 0.5) * self.cell_m
+
+    @cached_property
+    def centres_y(self) -> np.ndarray:
+        """y of each row's centre, shape (ny,)."""
+        return (np.arange(self.ny) + 0.5) * self.cell_m
+
+    def index_of(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(iy, ix) of the cells holding the points, clipped onto the grid."""
+        ix = np.clip(np.floor(np.asarray(x_m) / self.cell_m).astype(np.intp), 0, self.nx - 1)
+        iy = np.clip(np.floor(np.asarray(y_m) / self.cell_m).astype(np.intp), 0, self.ny - 1)
+        return iy, ix
+
+    def window(
+        self, centre_xy: tuple[float, float], radius_m: float
+    ) -> tuple[slice, slice]:
+        """Row and column slices of the cells whose centres may lie within
+        ``radius_m`` of ``centre_xy`` (a bounding box, clipped to the grid)."""
+        cx, cy = centre_xy
+        ix0 = max(int(np.floor((cx - radius_m) / self.cell_m)), 0)
+        ix1 = min(int(np.ceil((cx + radius_m) / self.cell_m)) + 1, self.nx)
+        iy0 = max(int(np.floor((cy - radius_m) / self.cell_m)), 0)
+        iy1 = min(int(np.ceil((cy + radius_m) / self.cell_m)) + 1, self.ny)
+        return slice(iy0, max(iy1, iy0)), slice(ix0, max(ix1, ix0))

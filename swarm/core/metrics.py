@@ -1,0 +1,88 @@
+"""Performance measures (PAPER.md section 9): multi-target errors and maps.
+
+* OSPA, Schuhmacher, Vo & Vo, IEEE Trans. Signal Process. 56(8), 2008: for
+  ``m <= n`` points,
+  ``( (1/n) (min_pi sum_i min(d(x_i, y_pi(i)), c)^p + c^p (n - m)) )^(1/p)``,
+  0 when both sets are empty and ``c`` when exactly one is.
+* GOSPA, Rahmathullah, Garcia-Fernandez & Svensson, FUSION 2017 (the
+  definition): for ``m <= n``,
+  ``( min_pi sum_i min(d, c)^p + (c^p / alpha) (n - m) )^(1/p)``.
+  With ``alpha = 2`` it equals the paper's assignment form
+  ``( sum_assigned d^p + (c^p / 2) (#missed + #false) )^(1/p)``, since a pair at
+  ``d >= c`` costs ``c^p``, the same as one miss plus one false estimate.
+* Map entropy: the mean binary entropy of the cells, in bits.
+* Map disagreement: the mean absolute difference of two maps.
+
+Point sets are arrays of shape (k, 2) in metres; k may be 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.special import xlogy
+
+
+def _points(a: np.ndarray) -> np.ndarray:
+    return np.asarray(a, dtype=float).reshape(-1, 2)
+
+
+def _clipped_cost(x: np.ndarray, y: np.ndarray, cutoff_m: float, p: float) -> float:
+    """min over assignments of sum min(d, c)^p, pairing min(m, n) points."""
+    d = np.linalg.norm(x[:, None, :] - y[None, :, :], axis=2)
+    cost = np.minimum(d, cutoff_m) ** p
+    rows, cols = linear_sum_assignment(cost)
+    return float(cost[rows, cols].sum())
+
+
+def ospa(
+    estimates: np.ndarray, truth: np.ndarray, cutoff_m: float = 100.0, p: float = 2.0
+) -> float:
+    """OSPA distance in metres between two finite point sets (Schuhmacher 2008)."""
+    x, y = _points(estimates), _points(truth)
+    m, n = len(x), len(y)
+    if m == 0 and n == 0:
+        return 0.0
+    if m == 0 or n == 0:
+        return float(cutoff_m)
+    total = _clipped_cost(x, y, cutoff_m, p) + cutoff_m**p * abs(m - n)
+    return float((total / max(m, n)) ** (1.0 / p))
+
+
+def gospa(
+    estimates: np.ndarray,
+    truth: np.ndarray,
+    cutoff_m: float = 100.0,
+    p: float = 2.0,
+    alpha: float = 2.0,
+) -> float:
+    """GOSPA distance in metres (Rahmathullah et al. 2017), 0 < alpha <= 2."""
+    if not 0.0 < alpha <= 2.0:
+        raise ValueError(f"GOSPA needs 0 < alpha <= 2, got {alpha}")
+    x, y = _points(estimates), _points(truth)
+    m, n = len(x), len(y)
+    paired = _clipped_cost(x, y, cutoff_m, p) if m and n else 0.0
+    total = paired + cutoff_m**p / alpha * abs(m - n)
+    return float(total ** (1.0 / p))
+
+
+def binary_entropy_bits(q: np.ndarray) -> float:
+    """Mean over cells of -q log2 q - (1 - q) log2 (1 - q), with 0 log 0 = 0.
+    An empty map has entropy 0."""
+    q = np.asarray(q, dtype=float)
+    if q.size == 0:
+        return 0.0
+    if np.any((q < 0.0) | (q > 1.0)) or np.any(np.isnan(q)):
+        raise ValueError("cell probabilities must lie in [0, 1]")
+    h_nats = -(xlogy(q, q) + xlogy(1.0 - q, 1.0 - q))
+    return float(np.mean(h_nats) / np.log(2.0))
+
+
+def mean_abs_difference(a: np.ndarray, b: np.ndarray) -> float:
+    """Mean over cells of |a - b|; the two maps must have the same shape."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.shape != b.shape:
+        raise ValueError(f"shapes differ: {a.shape} vs {b.shape}")
+    if a.size == 0:
+        return 0.0
+    return float(np.mean(np.abs(a - b)))

@@ -1,0 +1,111 @@
+"""The in-process lockstep driver: world, brains and radio in one process.
+
+It steps as DESIGN.md section 2 says, with no sockets and no waiting:
+
+1. the world gives each live UAV its observation of step k;
+2. each UAV's brain takes it and the radio bundles delivered at k (in
+   canonical order: sender, then step) and returns its command for k and its
+   one radio bundle of k;
+3. the radio delivers a bundle sent at k at k + 1 (perfect links: netem
+   plugs in behind the same :class:`Radio` interface);
+4. the world applies the commands and moves to k + 1.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import defaultdict
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+from agents.brain import AgentBrain
+from agents.belief import BeliefModel
+from agents.records import Command, RadioBundle
+from agents.world_model import World
+from swarm.recorder import Recorder, Truth, report_of
+from swarm.scenario import Scenario
+
+log = logging.getLogger(__name__)
+
+
+class Radio(Protocol):
+    """Carries radio bundles between UAVs, in whole steps."""
+
+    def send(self, step: int, bundle: RadioBundle, receivers: list[str]) -> None: ...
+
+    def deliver(self, step: int, receiver: str) -> list[RadioBundle]: ...
+
+
+class PerfectRadio:
+    """The chapter's perfect communication: every bundle reaches every other
+    UAV at the next step."""
+
+    def __init__(self) -> None:
+        self._due: dict[tuple[int, str], list[RadioBundle]] = defaultdict(list)
+
+    def send(self, step: int, bundle: RadioBundle, receivers: list[str]) -> None:
+        for r in receivers:
+            if r != bundle.sender:
+                self._due[(step + 1, r)].append(bundle)
+
+    def deliver(self, step: int, receiver: str) -> list[RadioBundle]:
+        got = self._due.pop((step, receiver), [])
+        return sorted(got, key=lambda b: (b.sender, b.step))
+
+
+@dataclass
+class RunResult:
+    recorder: Recorder
+    world: World
+    brains: dict[str, AgentBrain]
+    wall_time_s: float
+    interrupted: bool = False
+
+
+def run_inproc(
+    scenario: Scenario,
+    radio: Radio | None = None,
+    on_step: Callable[[int, Recorder], None] | None = None,
+) -> RunResult:
+    """Run the whole mission in this process; deterministic for a scenario."""
+    started = time.perf_counter()
+    world = World(scenario)
+    model = BeliefModel.from_scenario(scenario)
+    brains = {u.id: AgentBrain(scenario, u.id, model) for u in sorted(scenario.uavs, key=lambda u: u.id)}
+    radio = radio or PerfectRadio()
+    recorder = Recorder(scenario, "inproc")
+    interrupted = False
+    try:
+        for k in range(scenario.mission.steps):
+            _one_step(k, world, brains, radio, recorder)
+            if on_step is not None:
+                on_step(k, recorder)
+            if recorder.stop_reached():
+                break
+    except KeyboardInterrupt:
+        interrupted = True
+        log.warning("interrupted at step %d", len(recorder.rows))
+    return RunResult(recorder, world, brains, time.perf_counter() - started, interrupted)
+
+
+def _one_step(k: int, world: World, brains: dict[str, AgentBrain], radio: Radio, recorder: Recorder) -> None:
+    observations = world.observe()
+    live = sorted(observations)
+    commands: dict[str, Command] = {}
+    reports = {}
+    for uid in live:
+        obs = observations[uid]
+        brain = brains[uid]
+        cmd, bundle = brain.step(k, obs.pose, obs.gimbal, obs.detections, radio.deliver(k, uid))
+        radio.send(k, bundle, live)
+        commands[uid] = cmd
+        reports[uid] = report_of(uid, k, brain.mode, brain.confirmed_tracks(), brain.belief.q)
+    truth = Truth(
+        step=k,
+        target_xy=world.state.target_xy.copy(),
+        uavs={uid: (o.pose.x_m, o.pose.y_m, o.pose.heading_rad) for uid, o in observations.items()},
+        detected={uid: tuple(sorted({t for t in o.truth_ids if t is not None})) for uid, o in observations.items()},
+    )
+    recorder.record(truth, reports)
+    world.advance(commands)

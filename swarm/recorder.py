@@ -1,0 +1,170 @@
+"""What a run records, and the summary it reduces to (pure).
+
+Both drivers feed a :class:`Recorder` the same two things each step: the
+world's truth and each agent's :class:`AgentReport`. The recorder keeps the
+per-step timeline, notices when targets are first detected and when the
+search is done (PAPER.md section 9), and computes the summary's metrics.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from swarm.core.metrics import binary_entropy_bits, ospa
+from swarm.scenario import Scenario
+
+OSPA_CUTOFF_M = 100.0
+OSPA_P = 2.0
+
+
+def map_digest(q: np.ndarray) -> str:
+    """sha256 of the map's float64 bytes (C order)."""
+    return hashlib.sha256(np.ascontiguousarray(q, dtype=np.float64).data).hexdigest()
+
+
+@dataclass(frozen=True)
+class AgentReport:
+    """One agent's state after its step k, as the recorder needs it."""
+
+    id: str
+    step: int
+    mode: str
+    tracks: tuple[tuple[str, float, float, float], ...]  # confirmed: (id, x_m, y_m, sigma_m)
+    map_sha256: str
+    map_entropy_bits: float
+
+    def as_row(self) -> dict[str, Any]:
+        return {
+            "mode": self.mode,
+            "tracks": [list(t) for t in self.tracks],
+            "map_sha256": self.map_sha256,
+            "map_entropy_bits": self.map_entropy_bits,
+        }
+
+
+@dataclass(frozen=True)
+class Truth:
+    step: int
+    target_xy: np.ndarray  # (T, 2)
+    uavs: dict[str, tuple[float, float, float]]  # id -> (x_m, y_m, heading_rad)
+    detected: dict[str, tuple[str, ...]]  # uav id -> ids of the targets it detected this step
+
+
+@dataclass
+class Recorder:
+    scenario: Scenario
+    runner: str
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    first_detection: dict[str, tuple[int, str]] = field(default_factory=dict)
+    all_found_step: int | None = None
+    search_done_step: int | None = None
+    died: dict[str, int] = field(default_factory=dict)
+    _ospa: list[float] = field(default_factory=list)
+    _tracked: list[float] = field(default_factory=list)
+    last_reports: dict[str, AgentReport] = field(default_factory=dict)
+
+    @property
+    def target_ids(self) -> list[str]:
+        return [t.id for t in self.scenario.targets]
+
+    def record(self, truth: Truth, reports: dict[str, AgentReport]) -> None:
+        k = truth.step
+        for uav in sorted(truth.detected):
+            for tid in truth.detected[uav]:
+                self.first_detection.setdefault(tid, (k, uav))
+        if self.all_found_step is None and len(self.first_detection) == len(self.target_ids) > 0:
+            self.all_found_step = k
+        tracking_all = bool(reports) and all(r.mode == "target_tracking" for r in reports.values())
+        if self.search_done_step is None and (self.all_found_step is not None or tracking_all):
+            self.search_done_step = k
+        for uid, rep in sorted(reports.items()):
+            est = np.array([[t[1], t[2]] for t in rep.tracks]).reshape(-1, 2)
+            self._ospa.append(ospa(est, truth.target_xy, OSPA_CUTOFF_M, OSPA_P))
+            self._tracked.append(_tracked_fraction(est, truth.target_xy))
+        self.last_reports.update(reports)
+        self.rows.append(_row(truth, reports, self.scenario.mission.dt_s))
+
+    def stop_reached(self) -> bool:
+        stop = self.scenario.mission.stop
+        if stop == "search_done":
+            return self.search_done_step is not None
+        if stop == "all_found":
+            return self.all_found_step is not None
+        return False
+
+    def summary(self, wall_time_s: float, interrupted: bool = False) -> dict[str, Any]:
+        dt = self.scenario.mission.dt_s
+        steps = len(self.rows)
+        return {
+            "scenario": self.scenario.name,
+            "seed": self.scenario.seed,
+            "runner": self.runner,
+            "mode": "lockstep",
+            "steps": steps,
+            "sim_time_s": round(steps * dt, 9),
+            "wall_time_s": wall_time_s,
+            "interrupted": interrupted,
+            "search_time_s": _time(self.search_done_step, dt),
+            "all_found": self.all_found_step is not None,
+            "time_to_find_all_s": _time(self.all_found_step, dt),
+            "targets": [self._target_entry(tid, dt) for tid in self.target_ids],
+            "agents": [self._agent_entry(uid) for uid in sorted(self.last_reports)],
+            "died": [{"id": uid, "step": k} for uid, k in sorted(self.died.items())],
+            "metrics": self._metrics(),
+        }
+
+    def _target_entry(self, tid: str, dt: float) -> dict[str, Any]:
+        hit = self.first_detection.get(tid)
+        return {
+            "id": tid,
+            "first_detected_s": _time(hit[0], dt) if hit else None,
+            "first_detected_by": hit[1] if hit else None,
+        }
+
+    def _agent_entry(self, uid: str) -> dict[str, Any]:
+        rep = self.last_reports[uid]
+        return {"id": uid, "final_mode": rep.mode, "tracks": len(rep.tracks), "map_sha256": rep.map_sha256}
+
+    def _metrics(self) -> dict[str, Any]:
+        reps = self.last_reports.values()
+        return {
+            "ospa_mean_m": float(np.mean(self._ospa)) if self._ospa else None,
+            "ospa_cutoff_m": OSPA_CUTOFF_M,
+            "tracked_fraction_mean": float(np.mean(self._tracked)) if self._tracked else None,
+            "map_entropy_final": float(np.mean([r.map_entropy_bits for r in reps])) if reps else None,
+        }
+
+
+def report_of(uid: str, step: int, mode: str, tracks: list[Any], q: np.ndarray) -> AgentReport:
+    """An AgentReport from a brain's state (tracks: the confirmed ``Track`` objects)."""
+    rows = tuple((t.id, float(t.x[0]), float(t.x[1]), float(t.sigma_m)) for t in tracks)
+    return AgentReport(uid, step, mode, rows, map_digest(q), binary_entropy_bits(q))
+
+
+def _tracked_fraction(est: np.ndarray, truth_xy: np.ndarray) -> float:
+    """Share of targets with a confirmed track within the OSPA cut-off."""
+    if len(truth_xy) == 0:
+        return 1.0
+    if len(est) == 0:
+        return 0.0
+    d = np.hypot(*(truth_xy[:, None, :] - est[None, :, :]).transpose(2, 0, 1))
+    return float(np.mean(d.min(axis=1) < OSPA_CUTOFF_M))
+
+
+def _time(step: int | None, dt_s: float) -> float | None:
+    return None if step is None else round(step * dt_s, 9)
+
+
+def _row(truth: Truth, reports: dict[str, AgentReport], dt_s: float) -> dict[str, Any]:
+    return {
+        "step": truth.step,
+        "t_s": round(truth.step * dt_s, 9),
+        "targets": [[round(float(x), 3), round(float(y), 3)] for x, y in truth.target_xy],
+        "uavs": {uid: [round(v, 3) for v in pose] for uid, pose in sorted(truth.uavs.items())},
+        "detected": {uid: list(ids) for uid, ids in sorted(truth.detected.items())},
+        "agents": {uid: rep.as_row() for uid, rep in sorted(reports.items())},
+    }

@@ -1,0 +1,64 @@
+"""The pure core does no I/O: no asyncio, no zenoh, no clock, no global random state."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PURE = sorted(
+    [*ROOT.glob("swarm/core/*.py"), *ROOT.glob("netem/*.py")]
+    + [ROOT / "agents" / n for n in ("records.py", "belief.py", "brain.py", "world_model.py")]
+    + [ROOT / "swarm" / "recorder.py"]
+)
+FORBIDDEN_MODULES = {"asyncio", "zenoh", "time", "random", "socket", "threading", "subprocess", "datetime"}
+FORBIDDEN_CALLS = {"open", "print", "input"}
+FORBIDDEN_NUMPY_RANDOM = {"seed", "rand", "randn", "random", "randint", "normal", "uniform", "choice", "shuffle"}
+
+
+def _imports(tree: ast.AST) -> set[str]:
+    names: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def _bad_calls(tree: ast.AST) -> list[str]:
+    bad = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Call):
+            continue
+        f = node.func
+        if isinstance(f, ast.Name) and f.id in FORBIDDEN_CALLS:
+            bad.append(f.id)
+        # np.random.<legacy global function>(...)
+        if (
+            isinstance(f, ast.Attribute)
+            and f.attr in FORBIDDEN_NUMPY_RANDOM
+            and isinstance(f.value, ast.Attribute)
+            and f.value.attr == "random"
+        ):
+            bad.append(f"np.random.{f.attr}")
+    return bad
+
+
+def test_the_pure_set_is_not_empty() -> None:
+    assert len(PURE) >= 10
+
+
+@pytest.mark.parametrize("path", PURE, ids=lambda p: str(p.relative_to(ROOT)))
+def test_pure_module_has_no_io(path: Path) -> None:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    assert not (_imports(tree) & FORBIDDEN_MODULES), f"{path.name} imports {_imports(tree) & FORBIDDEN_MODULES}"
+    assert not _bad_calls(tree), f"{path.name} calls {_bad_calls(tree)}"
+
+
+def test_the_checker_catches_a_violation() -> None:
+    tree = ast.parse("import asyncio\nimport numpy as np\nx = np.random.rand(3)\nprint(x)\n")
+    assert "asyncio" in _imports(tree)
+    assert set(_bad_calls(tree)) == {"print", "np.random.rand"}
