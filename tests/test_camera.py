@@ -17,6 +17,8 @@ from swarm.core.camera import (
     wrap_pi,
 )
 from swarm.core.grid import Grid
+from swarm.core.probmap import bayes_no_detection
+from swarm.core.probmap_reference import transcription_footprint_update
 
 FOV = math.radians(56.0)  # Table 14.1
 RANGE = 300.0  # Table 14.1
@@ -105,7 +107,8 @@ def test_nadir_square_cut_by_the_range_circle() -> None:
 @pytest.mark.parametrize("heading_deg, pan_deg", [(0.0, 0.0), (90.0, -45.0), (200.0, 30.0)])
 def test_tilted_footprint_is_a_trapezoid_further_out(heading_deg: float, pan_deg: float) -> None:
     phi = math.radians(heading_deg + pan_deg)
-    pose = CameraPose(1200.0, 700.0, 150.0, math.radians(heading_deg), math.radians(pan_deg), math.radians(30.0))
+    heading, pan = math.radians(heading_deg), math.radians(pan_deg)
+    pose = CameraPose(1200.0, 700.0, 150.0, heading, pan, math.radians(30.0))
     poly = footprint_polygon(pose, FOV, 1000.0)  # range far enough not to cut it
     assert poly.shape == (4, 2)
     rel = poly - np.array([1200.0, 700.0])
@@ -148,7 +151,10 @@ def test_nothing_seen_gives_an_empty_polygon_and_no_cells() -> None:
     assert footprint_cells(GRID, pose, FOV, RANGE).shape == (0,)
 
 
-@pytest.mark.parametrize("tilt_deg, pan_deg, h", [(0.0, 0.0, 150.0), (35.0, 60.0, 150.0), (60.0, -120.0, 180.0), (80.0, 10.0, 150.0)])
+@pytest.mark.parametrize(
+    "tilt_deg, pan_deg, h",
+    [(0.0, 0.0, 150.0), (35.0, 60.0, 150.0), (60.0, -120.0, 180.0), (80.0, 10.0, 150.0)],
+)
 def test_polygon_area_matches_fine_sampling_of_seen(tilt_deg: float, pan_deg: float, h: float) -> None:
     pose = CameraPose(0.0, 0.0, h, 0.4, math.radians(pan_deg), math.radians(tilt_deg))
     poly = footprint_polygon(pose, FOV, RANGE, samples=720)
@@ -164,7 +170,13 @@ def test_polygon_area_matches_fine_sampling_of_seen(tilt_deg: float, pan_deg: fl
 
 @pytest.mark.parametrize(
     "heading_deg, target",
-    [(0.0, (700.0, 500.0)), (45.0, (420.0, 650.0)), (170.0, (350.0, 340.0)), (-90.0, (540.0, 430.0)), (0.0, (500.0, 500.0))],
+    [
+        (0.0, (700.0, 500.0)),
+        (45.0, (420.0, 650.0)),
+        (170.0, (350.0, 340.0)),
+        (-90.0, (540.0, 430.0)),
+        (0.0, (500.0, 500.0)),  # straight below
+    ],
 )
 def test_look_angles_point_the_axis_at_the_target(heading_deg: float, target: tuple[float, float]) -> None:
     heading = math.radians(heading_deg)
@@ -179,7 +191,15 @@ def test_look_angles_point_the_axis_at_the_target(heading_deg: float, target: tu
 
 @pytest.mark.parametrize(
     "angle, wrapped",
-    [(0.0, 0.0), (math.pi, math.pi), (-math.pi, math.pi), (3 * math.pi, math.pi), (1.5 * math.pi, -0.5 * math.pi), (-0.25, -0.25), (7.0, 7.0 - 2 * math.pi)],
+    [
+        (0.0, 0.0),
+        (math.pi, math.pi),
+        (-math.pi, math.pi),
+        (3 * math.pi, math.pi),
+        (1.5 * math.pi, -0.5 * math.pi),
+        (-0.25, -0.25),
+        (7.0, 7.0 - 2 * math.pi),
+    ],
 )
 def test_wrap_pi(angle: float, wrapped: float) -> None:
     assert wrap_pi(angle) == pytest.approx(wrapped, abs=1e-12)
@@ -210,3 +230,15 @@ def test_footprint_cells_equal_brute_force(pose: CameraPose) -> None:
     assert cells.dtype == np.int64
     assert np.array_equal(cells, brute)
     assert np.array_equal(cells, footprint_cells(GRID, pose, FOV, RANGE))  # deterministic
+
+
+@pytest.mark.parametrize("pose", POSES)
+def test_footprint_update_equals_the_literal_transcription(pose: CameraPose) -> None:
+    """footprint_cells + bayes_no_detection against a per-cell transcription
+    of section 14.2's test (d.a > 0, |d.r|, |d.u| <= t d.a, |d| <= range)."""
+    rng = np.random.default_rng(4)
+    q = rng.random(GRID.shape)
+    rows = q.tolist()
+    transcription_footprint_update(rows, GRID, pose, FOV, RANGE, 0.9, 0.05)
+    bayes_no_detection(q, footprint_cells(GRID, pose, FOV, RANGE), 0.9, 0.05)
+    assert q.tobytes() == np.array(rows).tobytes()

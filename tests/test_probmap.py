@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from swarm.core.grid import Grid
+from swarm.core.metrics import binary_entropy_bits as entropy_bits
 from swarm.core.probmap import (
     BLOCK_CELLS,
     Propagation,
     Scratch,
     bayes_no_detection,
-    entropy_bits,
     imprint,
     new_map,
     p_unit,
@@ -164,26 +164,79 @@ def test_propagate_matches_transcription_bit_for_bit(
     assert q.tobytes() == oracle.tobytes()
 
 
-@pytest.mark.parametrize("shape", [(76, 128), (300, 257)])
+def _where_formula(q: np.ndarray, p: float) -> np.ndarray:
+    """The straightforward law B: ``where(D, q + clip(0.5 - q, -P, P), q)``."""
+    eq = q == 0.5
+    d = eq.copy()
+    d[1:] |= eq[:-1]
+    d[:-1] |= eq[1:]
+    d[:, 1:] |= eq[:, :-1]
+    d[:, :-1] |= eq[:, 1:]
+    return np.where(d, q + np.clip(0.5 - q, -p, p), q)
+
+
+def _sparse_map(shape: tuple[int, int], spots: list[tuple[int, int]], base: float, spot: float) -> np.ndarray:
+    q = np.full(shape, base)
+    for iy, ix in spots:
+        q[iy % shape[0], ix % shape[1]] = spot
+    return q
+
+
+_ROWS = BLOCK_CELLS // _WIDE  # rows per block at width _WIDE
+SPARSE = [
+    # (shape, spots): a few odd cells; negative indices count from the end
+    ((76, 128), [(0, 0)]),
+    ((76, 128), [(-1, -1)]),
+    ((76, 128), [(0, -1), (-1, 0)]),
+    ((76, 128), [(37, 64), (38, 64)]),
+    ((3 * _ROWS + 5, _WIDE), [(_ROWS - 1, 5)]),  # last row of a block: the halo below
+    ((3 * _ROWS + 5, _WIDE), [(_ROWS, 7)]),  # first row of a block: the carried halo
+    ((3 * _ROWS + 5, _WIDE), [(-1, -1), (2 * _ROWS, 0)]),  # in the short last block
+    ((1, 9), [(0, 4)]),
+    ((9, 1), [(4, 0)]),
+]
+
+
+@pytest.mark.parametrize("shape, spots", SPARSE)
+@pytest.mark.parametrize("base, spot", [(0.5, 0.0), (0.5, 0.9), (0.0, 0.5), (0.3, 0.5)])
+def test_propagate_on_sparse_maps_equals_the_where_formula(
+    shape: tuple[int, int], spots: list[tuple[int, int]], base: float, spot: float
+) -> None:
+    q = _sparse_map(shape, spots, base, spot)
+    expected = _where_formula(q, CHAPTER.p_unit)
+    dirty = Scratch()  # first used on a dense map of the same shape
+    propagate(_random_map(np.random.default_rng(5), shape), CHAPTER, dirty)
+    for scratch in (None, Scratch(), dirty):
+        a = q.copy()
+        propagate(a, CHAPTER, scratch)
+        assert a.tobytes() == expected.tobytes()
+
+
+@pytest.mark.parametrize("shape", [(76, 128), (300, 257), (2 * _ROWS + 3, _WIDE)])
 def test_propagate_law_b_equals_the_where_formula_with_and_without_scratch(
     shape: tuple[int, int],
 ) -> None:
     rng = np.random.default_rng(7)
     scratch = Scratch()
+    prop = Propagation.for_mission(10.0, 0.3, 20.0)
     for _ in range(3):
         q = _random_map(rng, shape)
-        eq = q == 0.5
-        d = eq.copy()
-        d[1:] |= eq[:-1]
-        d[:-1] |= eq[1:]
-        d[:, 1:] |= eq[:, :-1]
-        d[:, :-1] |= eq[:, 1:]
-        p = CHAPTER.p_unit
-        expected = np.where(d, q + np.clip(0.5 - q, -p, p), q)
-        a, b = q.copy(), q.copy()
-        propagate(a, CHAPTER)
-        propagate(b, CHAPTER, scratch)
-        assert a.tobytes() == expected.tobytes() == b.tobytes()
+        expected = _where_formula(q, prop.p_unit)
+        a, b, c = q.copy(), q.copy(), q.copy()
+        propagate(a, prop)  # the Propagation's own scratch
+        propagate(b, prop, scratch)
+        propagate(c, prop, Scratch())
+        assert a.tobytes() == expected.tobytes() == b.tobytes() == c.tobytes()
+
+
+def test_repeated_steps_equal_repeated_transcription() -> None:
+    rng = np.random.default_rng(9)
+    q = _random_map(rng, (40, 33))
+    rows = q.tolist()
+    for _ in range(12):
+        propagate(q, CHAPTER)
+        rows = transcription_propagate(rows, CHAPTER)
+        assert q.tobytes() == np.array(rows).tobytes()
 
 
 def test_values_stay_in_unit_interval_over_many_steps() -> None:

@@ -51,27 +51,58 @@ def _axes(pose: CameraPose) -> tuple[tuple[float, float, float], ...]:
     return (st * cp, st * sp, -ct), (ct * cp, ct * sp, st), (sp, -cp, 0.0)
 
 
-def _seen_dxdy(
-    dx: np.ndarray, dy: np.ndarray, pose: CameraPose, fov_rad: float, range_m: float
-) -> np.ndarray:
-    """The seen test on offsets from the camera (any broadcastable shapes)."""
+def _faces(pose: CameraPose, fov_rad: float) -> list[tuple[float, float, float]]:
+    """The pyramid's four faces as ground half-planes ``A dx + B dy + C >= 0``
+    in offsets from the camera, as (A, B, C).
+
+    ``|d.v| <= t d.a`` for v in (r, u) is ``(t a -+ v).d >= 0`` twice; with
+    ``d = (dx, dy, -h)`` that is linear in (dx, dy). These four imply
+    ``d.a >= 0``, and ``d.a = 0`` would need ``d = 0``, so ``d.a > 0`` holds."""
     a, u, r = _axes(pose)
-    t = math.tan(0.5 * fov_rad)
-    h = pose.h_m
-    da = a[0] * dx + a[1] * dy - a[2] * h
-    du = u[0] * dx + u[1] * dy - u[2] * h
-    dr = r[0] * dx + r[1] * dy
-    lim = t * da
-    ok = (da > 0.0) & (np.abs(dr) <= lim) & (np.abs(du) <= lim)
-    return ok & (dx * dx + dy * dy + h * h <= range_m * range_m)
+    t, h = math.tan(0.5 * fov_rad), pose.h_m
+    faces = []
+    for v in (r, u):
+        for sgn in (1.0, -1.0):
+            faces.append((t * a[0] - sgn * v[0], t * a[1] - sgn * v[1], -(t * a[2] - sgn * v[2]) * h))
+    return faces
+
+
+def _coefficients(pose: CameraPose, fov_rad: float, range_m: float) -> np.ndarray:
+    """(3, 5, 1): per condition of ``L(dx) <= R(dy)`` (see _terms), the factor
+    of dx in L, the factor of dy in R and the constant in R."""
+    g2 = range_m * range_m - pose.h_m * pose.h_m  # ground radius squared
+    (a0, b0, c0), (a1, b1, c1), (a2, b2, c2), (a3, b3, c3) = _faces(pose, fov_rad)
+    flat = [-a0, -a1, -a2, -a3, 1.0, b0, b1, b2, b3, -1.0, c0, c1, c2, c3, g2]
+    return np.array(flat).reshape(3, 5, 1)
+
+
+def _terms(coef: np.ndarray, dx: np.ndarray, dy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The seen test split as ``L(dx) <= R(dy)``, one row per condition: the
+    four faces, ``-A dx <= B dy + C``, and the range, ``dx^2 <= g^2 - dy^2``
+    (g the ground radius: ``|d| <= range``), whose factors are 1 and -1 on
+    dx^2 and dy^2. Shapes (5, len(dx)) and (5, len(dy)). Whether compared
+    elementwise (``seen``) or as an outer comparison (``footprint_cells``),
+    the float operations are the same, so both give the same bits."""
+    lhs = np.empty((5, dx.size))
+    np.multiply(coef[0, :4], dx, out=lhs[:4])
+    np.multiply(dx, dx, out=lhs[4])  # times coef[0, 4] = 1
+    rhs = np.empty((5, dy.size))
+    np.multiply(coef[1, :4], dy, out=rhs[:4])
+    np.multiply(dy, dy, out=rhs[4])
+    np.multiply(rhs[4], coef[1, 4], out=rhs[4])
+    np.add(rhs, coef[2], out=rhs)
+    return lhs, rhs
 
 
 def seen(
     points_xy: np.ndarray, pose: CameraPose, fov_rad: float, range_m: float
 ) -> np.ndarray:
-    """(N, 2) ground points -> (N,) bool, True where the camera sees them."""
+    """(N, 2) ground points -> (N,) bool, True where the camera sees them
+    (inside the view pyramid and within ``range_m`` of the camera)."""
     p = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
-    return _seen_dxdy(p[:, 0] - pose.x_m, p[:, 1] - pose.y_m, pose, fov_rad, range_m)
+    coef = _coefficients(pose, fov_rad, range_m)
+    lhs, rhs = _terms(coef, p[:, 0] - pose.x_m, p[:, 1] - pose.y_m)
+    return np.logical_and.reduce(lhs <= rhs, axis=0)
 
 
 def footprint_cells(
@@ -80,16 +111,17 @@ def footprint_cells(
     """Sorted int64 flat indices of the cells whose centre is seen.
 
     Only the cells of ``grid.window`` around the camera's ground point, with
-    the ground radius, are evaluated."""
+    the ground radius, are evaluated; each condition is separable in
+    (dx, dy), so it is one outer comparison over the window."""
     radius = ground_radius_m(pose.h_m, range_m)
     if radius <= 0.0:
         return np.empty(0, dtype=np.int64)
     sy, sx = grid.window((pose.x_m, pose.y_m), radius)
-    dx = grid.centres_x[sx] - pose.x_m
-    dy = grid.centres_y[sy] - pose.y_m
-    ok = _seen_dxdy(dx[None, :], dy[:, None], pose, fov_rad, range_m)
-    iy, ix = np.nonzero(ok)
-    return (iy + sy.start).astype(np.int64) * grid.nx + (ix + sx.start)
+    coef = _coefficients(pose, fov_rad, range_m)
+    lhs, rhs = _terms(coef, grid.centres_x[sx] - pose.x_m, grid.centres_y[sy] - pose.y_m)
+    rows = np.zeros((sy.stop - sy.start, grid.nx), dtype=bool)  # full rows: flat index = iy * nx + ix
+    np.logical_and.reduce(lhs[:, None, :] <= rhs[:, :, None], axis=0, out=rows[:, sx])
+    return (np.flatnonzero(rows) + sy.start * grid.nx).astype(np.int64, copy=False)
 
 
 def look_angles(
@@ -118,21 +150,16 @@ Line = tuple[float, float, float]  # A dx + B dy + C >= 0, (A, B) a unit normal
 
 
 def _half_planes(pose: CameraPose, fov_rad: float) -> list[Line] | None:
-    """The four pyramid faces as ground half-planes in camera-relative
-    coordinates; None when a face excludes the whole ground."""
-    a, u, r = _axes(pose)
-    t = math.tan(0.5 * fov_rad)
+    """The pyramid's faces as normalised ground half-planes in
+    camera-relative coordinates; None when a face excludes the whole ground."""
     lines: list[Line] = []
-    for v in (r, u):
-        for s in (1.0, -1.0):
-            w = [t * a[k] - s * v[k] for k in range(3)]  # t d.a -+ d.v >= 0
-            A, B, C = w[0], w[1], -w[2] * pose.h_m
-            n = math.hypot(A, B)
-            if n < 1e-12:
-                if C < 0.0:
-                    return None
-                continue
-            lines.append((A / n, B / n, C / n))
+    for A, B, C in _faces(pose, fov_rad):
+        n = math.hypot(A, B)
+        if n < 1e-12:
+            if C < 0.0:
+                return None
+            continue
+        lines.append((A / n, B / n, C / n))
     return lines
 
 

@@ -68,14 +68,16 @@ def gospa(
 
 def binary_entropy_bits(q: np.ndarray) -> float:
     """Mean over cells of -q log2 q - (1 - q) log2 (1 - q), with 0 log 0 = 0.
-    An empty map has entropy 0."""
-    q = np.asarray(q, dtype=float)
+    An empty map has entropy 0. Cells at exactly 0.5 (most of a map, most
+    of the time) count 1 bit each without a logarithm."""
+    q = np.asarray(q, dtype=float).ravel()
     if q.size == 0:
         return 0.0
-    if np.any((q < 0.0) | (q > 1.0)) or np.any(np.isnan(q)):
+    other = q[q != 0.5]
+    if np.any((other < 0.0) | (other > 1.0)) or np.any(np.isnan(other)):
         raise ValueError("cell probabilities must lie in [0, 1]")
-    h_nats = -(xlogy(q, q) + xlogy(1.0 - q, 1.0 - q))
-    return float(np.mean(h_nats) / np.log(2.0))
+    h_nats = -(xlogy(other, other) + xlogy(1.0 - other, 1.0 - other))
+    return float((q.size - other.size + h_nats.sum() / np.log(2.0)) / q.size)
 
 
 def mean_abs_difference(a: np.ndarray, b: np.ndarray) -> float:

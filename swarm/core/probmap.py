@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from scipy import ndimage
@@ -47,13 +48,86 @@ def _disk_offsets(r_sp_m: float, cell_m: float) -> np.ndarray:
     return np.stack([di[inside], dj[inside]], axis=1)
 
 
+class _Views(NamedTuple):
+    """Views into one block's buffers, for blocks of n rows and nx columns.
+
+    ``eq`` is (rows + 2, nx + 1): row i + 1 holds "== 0.5" of the block's row
+    i, rows 0 and n + 1 are the halo rows, and column nx is a separator that
+    stays False (no view writes it), so the four neighbour shifts of the
+    flattened buffer are contiguous and never wrap onto the next row.
+    """
+
+    eq_top: np.ndarray  # halo row above (cells only)
+    eq_mid: np.ndarray  # the block's rows (cells only)
+    eq_bottom: np.ndarray  # halo row below (cells only)
+    eq_last: np.ndarray  # the block's last row, to carry to the next block
+    centre: np.ndarray  # flat shifts of eq aligned with mask_flat
+    up: np.ndarray
+    down: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+    mask_flat: np.ndarray  # (n * (nx + 1),) the cells that move
+    mask_sep: np.ndarray  # the mask's separator column
+    mask_cells: np.ndarray  # (n, nx) view without the separator
+    words_rev: np.ndarray  # mask_flat as uint64 words, reversed: finds the last row fast
+    width: int  # nx + 1
+    tmp: np.ndarray  # (n, nx) the step
+    carry: np.ndarray  # (nx,) "== 0.5" of the row above, before its update
+
+
+def _views(eq: np.ndarray, mask: np.ndarray, tmp: np.ndarray, carry: np.ndarray, n: int) -> _Views:
+    """``mask`` is flat, (rows * (nx + 1)) rounded up to whole uint64 words."""
+    nx = tmp.shape[1]
+    w, k = nx + 1, n * (nx + 1)
+    flat = eq.reshape(-1)
+    mask_n = mask[:k].reshape(n, w)
+    words_rev = mask[: -(-k // 8) * 8].view(np.uint64)[::-1]
+    return _Views(
+        eq[0, :nx], eq[1 : n + 1, :nx], eq[n + 1, :nx], eq[n, :nx],
+        flat[w : w + k], flat[:k], flat[2 * w : 2 * w + k], flat[w - 1 : w - 1 + k], flat[w + 1 : w + 1 + k],
+        mask[:k], mask_n[:, nx], mask_n[:, :nx], words_rev, w, tmp[:n], carry,
+    )  # fmt: skip
+
+
+class Scratch:
+    """Reusable work buffers for :func:`propagate`, keyed by block shape.
+
+    Owned by the caller or by a :class:`Propagation` (never module state).
+    Every buffer cell whose value matters is written first in the same call,
+    except the separator column, which is False from allocation and never
+    written (stale bytes in the mask's last word can only widen the span of
+    rows stepped, where the mask is False); so results do not depend on
+    whether a scratch is passed or on what it held. Not for concurrent use.
+    """
+
+    def __init__(self) -> None:
+        self._bufs: dict[tuple[int, int], tuple[np.ndarray, ...]] = {}
+        self._views: dict[tuple[int, int, int], _Views] = {}
+
+    def views(self, rows: int, nx: int, n: int) -> _Views:
+        """Views for a block of ``n <= rows`` rows in buffers of ``rows`` rows."""
+        key = (rows, nx, n)
+        if key not in self._views:
+            if (rows, nx) not in self._bufs:
+                self._bufs[(rows, nx)] = (
+                    np.zeros((rows + 2, nx + 1), dtype=bool),
+                    np.zeros(-(-rows * (nx + 1) // 8) * 8, dtype=bool),
+                    np.empty((rows, nx), dtype=np.float64),
+                    np.empty(nx, dtype=bool),
+                )
+            self._views[key] = _views(*self._bufs[(rows, nx)], n)
+        return self._views[key]
+
+
 @dataclass(frozen=True)
 class Propagation:
     """The spreading law of a mission, precomputed.
 
     ``law`` is ``"A"`` when ``R_sp >= l`` (up to :data:`REL_TOL`), else
     ``"B"``. ``offsets`` are the (row, column) cell offsets reached in one
-    step: the law-A disk, or law B's 5-cell cross.
+    step: the law-A disk, or law B's 5-cell cross. ``scratch`` holds the
+    work buffers :func:`propagate` uses when it is given none (so one
+    Propagation must not be stepped from two threads at once).
     """
 
     law: str
@@ -61,6 +135,7 @@ class Propagation:
     p_unit: float
     cell_m: float
     offsets: np.ndarray = field(compare=False, repr=False)
+    scratch: Scratch = field(default_factory=Scratch, compare=False, repr=False)
 
     @classmethod
     def for_mission(cls, v_max_mps: float, dt_s: float, cell_m: float) -> "Propagation":
@@ -76,32 +151,6 @@ class Propagation:
         s = np.zeros((2 * n + 1, 2 * n + 1), dtype=bool)
         s[self.offsets[:, 0] + n, self.offsets[:, 1] + n] = True
         return s
-
-
-class Scratch:
-    """Reusable work buffers for :func:`propagate`, keyed by block shape.
-
-    Owned by the caller (never module state). Every buffer cell that is read
-    is written first in the same call (the separator column is re-cleared),
-    so results do not depend on whether a scratch is passed or what it held.
-    """
-
-    def __init__(self) -> None:
-        self._bufs: dict[tuple[int, int], tuple[np.ndarray, ...]] = {}
-
-    def get(self, rows: int, nx: int) -> tuple[np.ndarray, ...]:
-        """Buffers for blocks of ``rows`` rows: "== 0.5" with a halo row above
-        and below and a False separator column (rows + 2, nx + 1), the
-        dilated mask (rows, nx + 1), the step (rows, nx), and the carried row."""
-        key = (rows, nx)
-        if key not in self._bufs:
-            self._bufs[key] = (
-                np.zeros((rows + 2, nx + 1), dtype=bool),
-                np.empty((rows, nx + 1), dtype=bool),
-                np.empty((rows, nx), dtype=np.float64),
-                np.empty(nx, dtype=bool),
-            )
-        return self._bufs[key]
 
 
 def new_map(grid: Grid) -> np.ndarray:
@@ -120,7 +169,7 @@ def propagate(q: np.ndarray, prop: Propagation, scratch: Scratch | None = None) 
     if prop.law == "A":
         _propagate_a(q, prop)
     else:
-        _propagate_b(q, prop.p_unit, scratch if scratch is not None else Scratch())
+        _propagate_b(q, prop.p_unit, scratch if scratch is not None else prop.scratch)
 
 
 def _propagate_a(q: np.ndarray, prop: Propagation) -> None:
@@ -129,55 +178,59 @@ def _propagate_a(q: np.ndarray, prop: Propagation) -> None:
     q[reached] = UNKNOWN  # eq. 14.2
 
 
-def _cross_mask(eq_flat: np.ndarray, w: int, mask_flat: np.ndarray) -> None:
-    """Dilate "== 0.5" by the 5-cell cross on the flattened separator layout.
+def _moving_rows(v: _Views) -> tuple[int, int]:
+    """First and one-past-last block rows holding a moving cell ((0, 0) if
+    none); the last is found on 8-cell words, so the span may be a row wide."""
+    first = int(v.mask_flat.argmax())
+    if not v.mask_flat[first]:
+        return 0, 0
+    last = v.words_rev.size - 1 - int((v.words_rev != 0).argmax())
+    return first // v.width, (8 * last + 7) // v.width + 1
 
-    Row i of the block is row i + 1 of the eq buffer, of width ``w = nx + 1``;
-    the separator column (always False) stops the left/right shifts from
-    wrapping onto the next row, so all four shifts are contiguous 1-D ORs.
-    """
-    k = mask_flat.size
-    np.logical_or(eq_flat[w : w + k], eq_flat[:k], out=mask_flat)  # self, up
-    np.logical_or(mask_flat, eq_flat[2 * w : 2 * w + k], out=mask_flat)  # down
-    np.logical_or(mask_flat, eq_flat[w - 1 : w - 1 + k], out=mask_flat)  # left
-    np.logical_or(mask_flat, eq_flat[w + 1 : w + 1 + k], out=mask_flat)  # right
+
+def _step_block(qb: np.ndarray, v: _Views, p: float) -> None:
+    """Law B on one block whose "== 0.5" rows (with halos) are in ``v``."""
+    m = v.mask_flat
+    np.logical_or(v.centre, v.up, out=m)  # the 5-cell cross: within l
+    np.logical_or(m, v.down, out=m)
+    np.logical_or(m, v.left, out=m)
+    np.logical_or(m, v.right, out=m)
+    np.greater(m, v.centre, out=m)  # and not 0.5 itself: the cells that move
+    v.mask_sep.fill(False)
+    r0, r1 = _moving_rows(v)
+    if r0 >= r1:
+        return
+    qs, step = qb[r0:r1], v.tmp[r0:r1]
+    np.subtract(UNKNOWN, qs, out=step)
+    step.clip(-p, p, out=step)  # eq. 14.5: toward 0.5 by P_unit, never past
+    np.multiply(step, v.mask_cells[r0:r1], out=step)  # the other cells move by 0
+    np.add(qs, step, out=qs)  # eq. 14.5
 
 
 def _propagate_b(q: np.ndarray, p: float, scratch: Scratch) -> None:
     """Law B, block by block; equals ``where(D, q + clip(0.5 - q, -P, P), q)``
-    where D is the "== 0.5" mask dilated by the cross, taken before the step.
-
-    The halo row above a block has already been updated, so its "== 0.5" row
-    is carried over from the previous block (computed before the update).
-    """
+    where D is the "== 0.5" mask dilated by the cross, taken before the step
+    (a 0.5 cell is in D and its step is 0, so only D minus the 0.5 cells is
+    touched). The halo row above a block has already been updated, so its
+    "== 0.5" row is carried over from the previous block."""
     ny, nx = q.shape
-    w = nx + 1
     rows = max(1, min(ny, BLOCK_CELLS // max(nx, 1)))
-    eq_buf, mask_buf, tmp_buf, carry = scratch.get(rows, nx)
-    eq_buf[:, nx] = False
-    carry.fill(False)
+    full = scratch.views(rows, nx, rows)
     for r0 in range(0, ny, rows):
         r1 = min(r0 + rows, ny)
-        n = r1 - r0
-        qb, tmp, mask = q[r0:r1], tmp_buf[:n], mask_buf[:n]
-        eq_buf[0, :nx] = carry
-        np.equal(qb, UNKNOWN, out=eq_buf[1 : n + 1, :nx])
-        if r1 < ny:
-            np.equal(q[r1], UNKNOWN, out=eq_buf[n + 1, :nx])
+        v = full if r1 - r0 == rows else scratch.views(rows, nx, r1 - r0)
+        qb = q if r1 - r0 == ny else q[r0:r1]
+        if r0 == 0:
+            v.eq_top.fill(False)
         else:
-            eq_buf[n + 1, :nx] = False
-        carry[:] = eq_buf[n, :nx]
-        eq_flat, mask_flat = eq_buf.reshape(-1), mask.reshape(-1)
-        _cross_mask(eq_flat, w, mask_flat)
-        # D and not 0.5: the cells that move (a 0.5 cell's step is 0 anyway)
-        np.greater(mask_flat, eq_flat[w : w + mask_flat.size], out=mask_flat)
-        mask[:, nx] = False  # the separator column is no cell
-        if not mask_flat.any():
-            continue
-        np.subtract(UNKNOWN, qb, out=tmp)
-        tmp.clip(-p, p, out=tmp)  # eq. 14.5: toward 0.5 by P_unit, never past
-        np.multiply(tmp, mask[:, :nx], out=tmp)  # the other cells move by 0
-        np.add(qb, tmp, out=qb)  # eq. 14.5
+            np.copyto(v.eq_top, v.carry)
+        np.equal(qb, UNKNOWN, out=v.eq_mid)
+        if r1 < ny:
+            np.equal(q[r1], UNKNOWN, out=v.eq_bottom)
+            np.copyto(v.carry, v.eq_last)
+        else:
+            v.eq_bottom.fill(False)
+        _step_block(qb, v, p)
 
 
 def bayes_no_detection(
@@ -226,13 +279,3 @@ def imprint(
     value = np.clip(0.5 + 0.5 * (g - g_rim) / (1.0 - g_rim), 0.5, 1.0)
     block = q[sy, sx]
     block[inside] = value[inside]
-
-
-def entropy_bits(q: np.ndarray) -> float:
-    """Mean binary entropy per cell, in bits (0 log 0 = 0)."""
-    p = np.asarray(q, dtype=np.float64)
-    r = 1.0 - p
-    h = np.zeros_like(p)
-    np.subtract(h, p * np.log2(p, out=np.zeros_like(p), where=p > 0.0), out=h)
-    np.subtract(h, r * np.log2(r, out=np.zeros_like(r), where=r > 0.0), out=h)
-    return float(h.mean())

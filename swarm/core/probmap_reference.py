@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 
+from .camera import CameraPose
+from .grid import Grid
 from .probmap import REL_TOL, Propagation
 
 Map = list[list[float]]
@@ -53,6 +55,13 @@ def transcription_propagate(q: Map, prop: Propagation) -> Map:
     return out
 
 
+def _bayes_cell(v: float, alpha: float, beta: float) -> float:
+    """Section 14.3.2, no detection; 0/0 gives 0.5."""
+    num = (1.0 - alpha) * v
+    den = num + (1.0 - beta) * (1.0 - v)
+    return num / den if den != 0.0 else 0.5
+
+
 def transcription_bayes(q: Map, flat_cells: Iterable[int], alpha: float, beta: float) -> Map:
     """Bayes no-detection update of the listed cells (section 14.3.2);
     0/0 gives 0.5. Returns a new map."""
@@ -60,8 +69,33 @@ def transcription_bayes(q: Map, flat_cells: Iterable[int], alpha: float, beta: f
     out = [row[:] for row in q]
     for k in set(int(c) for c in flat_cells):
         iy, ix = divmod(k, nx)
-        v = q[iy][ix]
-        num = (1.0 - alpha) * v
-        den = num + (1.0 - beta) * (1.0 - v)
-        out[iy][ix] = num / den if den != 0.0 else 0.5
+        out[iy][ix] = _bayes_cell(q[iy][ix], alpha, beta)
     return out
+
+
+def _sees(pose: CameraPose, fov_rad: float, range_m: float, px: float, py: float) -> bool:
+    """Section 14.2 as written: the point is in the view pyramid and in range."""
+    phi = pose.heading_rad + pose.pan_rad
+    tau = pose.tilt_rad
+    a = (math.sin(tau) * math.cos(phi), math.sin(tau) * math.sin(phi), -math.cos(tau))
+    u = (math.cos(tau) * math.cos(phi), math.cos(tau) * math.sin(phi), math.sin(tau))
+    r = (math.sin(phi), -math.cos(phi), 0.0)
+    d = (px - pose.x_m, py - pose.y_m, -pose.h_m)
+    da = d[0] * a[0] + d[1] * a[1] + d[2] * a[2]
+    du = d[0] * u[0] + d[1] * u[1] + d[2] * u[2]
+    dr = d[0] * r[0] + d[1] * r[1] + d[2] * r[2]
+    t = math.tan(fov_rad / 2.0)
+    in_range = math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2) <= range_m
+    return da > 0.0 and abs(dr) <= t * da and abs(du) <= t * da and in_range
+
+
+def transcription_footprint_update(
+    q: Map, grid: Grid, pose: CameraPose, fov_rad: float, range_m: float, alpha: float, beta: float
+) -> None:
+    """For every cell of the map: if the camera sees its centre, apply the
+    no-detection Bayes update. In place."""
+    for iy in range(len(q)):
+        for ix in range(len(q[0])):
+            cx, cy = (ix + 0.5) * grid.cell_m, (iy + 0.5) * grid.cell_m
+            if _sees(pose, fov_rad, range_m, cx, cy):
+                q[iy][ix] = _bayes_cell(q[iy][ix], alpha, beta)

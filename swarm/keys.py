@@ -1,0 +1,61 @@
+"""Every Zenoh key expression of a run, spelled in one place.
+
+All keys are scoped by the run id, so two swarms on one router never mix:
+``swarm/<run>/obs/<uav>`` (world -> UAV, the onboard link),
+``swarm/<run>/cmd/<uav>`` (UAV -> world), ``swarm/<run>/radio/<uav>``
+(UAV -> UAVs, the emulated radio), ``swarm/<run>/ctl`` (launcher and world
+-> everyone), ``swarm/<run>/progress`` (world -> launcher),
+``swarm/<run>/final/<uav>`` (UAV -> world at the end), and liveliness
+tokens ``swarm/<run>/alive/<name>``.
+"""
+
+from __future__ import annotations
+
+import re
+
+ROOT = "swarm"
+NAME_RE = re.compile(r"^[A-Za-z0-9_-]+$")
+
+
+def _check(name: str) -> str:
+    if not NAME_RE.match(name):
+        raise ValueError(f"not a valid run or agent name for a key expression: {name!r}")
+    return name
+
+
+def obs(run: str, uav: str) -> str:
+    return f"{ROOT}/{_check(run)}/obs/{_check(uav)}"
+
+
+def cmd(run: str, uav: str) -> str:
+    return f"{ROOT}/{_check(run)}/cmd/{_check(uav)}"
+
+
+def radio(run: str, uav: str) -> str:
+    return f"{ROOT}/{_check(run)}/radio/{_check(uav)}"
+
+
+def final(run: str, uav: str) -> str:
+    return f"{ROOT}/{_check(run)}/final/{_check(uav)}"
+
+
+def ctl(run: str) -> str:
+    return f"{ROOT}/{_check(run)}/ctl"
+
+
+def progress(run: str) -> str:
+    return f"{ROOT}/{_check(run)}/progress"
+
+
+def alive(run: str, name: str) -> str:
+    return f"{ROOT}/{_check(run)}/alive/{_check(name)}"
+
+
+def all_of(run: str, kind: str) -> str:
+    """``swarm/<run>/<kind>/*``: every agent's key of one kind."""
+    return f"{ROOT}/{_check(run)}/{kind}/*"
+
+
+def last_segment(key: str) -> str:
+    """The agent name a per-agent key ends with."""
+    return key.rsplit("/", 1)[-1]

@@ -1,0 +1,255 @@
+"""The wire: msgpack, one schema per message kind, validated on decode.
+
+Every message is a msgpack map with ``v`` (the schema version) and ``k``
+(the kind). :func:`decode` turns bytes into the same frozen values the
+in-process driver passes around, or raises :class:`WireError` with a
+``cause`` (``oversize``, ``undecodable``, ``version``, ``schema``,
+``nonfinite``): the peer sent garbage, and the caller counts and drops it
+(like h11's ``RemoteProtocolError``, converted at this one boundary).
+Floats travel as float64, so values survive the trip bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import msgpack
+import numpy as np
+
+from agents.records import Command, Gimbal, ObsRecord, Pose, RadioBundle
+from swarm.recorder import AgentReport
+
+VERSION = 1
+MAX_BYTES = 1 << 20  # 1 MiB; a final map message may be larger, see MAX_FINAL_BYTES
+MAX_FINAL_BYTES = 64 << 20
+MAX_ITEMS = 10_000
+
+
+class WireError(ValueError):
+    def __init__(self, cause: str, detail: str) -> None:
+        self.cause, self.detail = cause, detail
+        super().__init__(f"{cause}: {detail}")
+
+
+@dataclass(frozen=True, eq=False)
+class ObsMessage:
+    uav: str
+    step: int
+    pose: Pose
+    gimbal: Gimbal
+    detections: np.ndarray  # (N, 2)
+
+
+@dataclass(frozen=True)
+class CmdMessage:
+    command: Command
+    report: AgentReport
+
+
+@dataclass(frozen=True)
+class CtlMessage:
+    op: str  # "stop"
+    step: int
+    reason: str
+
+
+@dataclass(frozen=True, eq=False)
+class FinalMessage:
+    uav: str
+    step: int
+    q: np.ndarray
+    bad_input: dict[str, int]
+
+
+# ------------------------------------------------------------------ encode
+def _pose(p: Pose) -> list[float]:
+    return [float(p.x_m), float(p.y_m), float(p.h_m), float(p.heading_rad)]
+
+
+def _gimbal(g: Gimbal) -> list[float]:
+    return [float(g.pan_rad), float(g.tilt_rad)]
+
+
+def _points(a: np.ndarray) -> list[list[float]]:
+    return [[float(x), float(y)] for x, y in np.asarray(a, dtype=float).reshape(-1, 2)]
+
+
+def _record(r: ObsRecord) -> dict[str, Any]:
+    return {"o": r.origin, "q": r.seq, "s": r.step, "p": _pose(r.pose), "g": _gimbal(r.gimbal), "d": _points(r.detections)}
+
+
+def _pack(kind: str, body: dict[str, Any]) -> bytes:
+    return msgpack.packb({"v": VERSION, "k": kind, **body}, use_bin_type=True)
+
+
+def encode_obs(m: ObsMessage) -> bytes:
+    return _pack("obs", {"u": m.uav, "s": m.step, "p": _pose(m.pose), "g": _gimbal(m.gimbal), "d": _points(m.detections)})
+
+
+def encode_cmd(m: CmdMessage) -> bytes:
+    c, r = m.command, m.report
+    report = {"m": r.mode, "t": [list(t) for t in r.tracks], "h": r.map_sha256, "e": r.map_entropy_bits}
+    return _pack("cmd", {"u": c.uav, "s": c.step, "c": [c.heading_rad, c.pan_rad, c.tilt_rad], "r": report})
+
+
+def encode_radio(b: RadioBundle, sent_wall_s: float = 0.0) -> bytes:
+    body = {"u": b.sender, "s": b.step, "p": _pose(b.pose), "m": b.mode, "r": [_record(r) for r in b.records]}
+    return _pack("radio", {**body, "w": float(sent_wall_s)})
+
+
+def encode_ctl(m: CtlMessage) -> bytes:
+    return _pack("ctl", {"o": m.op, "s": m.step, "why": m.reason})
+
+
+def encode_final(m: FinalMessage) -> bytes:
+    q = np.ascontiguousarray(m.q, dtype="<f8")
+    return _pack("final", {"u": m.uav, "s": m.step, "shape": list(q.shape), "q": q.tobytes(), "bad": m.bad_input})
+
+
+def encode_progress(body: dict[str, Any]) -> bytes:
+    return _pack("progress", body)
+
+
+# ------------------------------------------------------------------ decode
+def _num(x: Any, what: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        raise WireError("schema", f"{what}: expected a number, got {type(x).__name__}")
+    if not math.isfinite(x):
+        raise WireError("nonfinite", f"{what}: {x}")
+    return float(x)
+
+
+def _int(x: Any, what: str, lo: int = 0) -> int:
+    if isinstance(x, bool) or not isinstance(x, int) or x < lo:
+        raise WireError("schema", f"{what}: expected an integer >= {lo}, got {x!r}")
+    return x
+
+
+def _str(x: Any, what: str) -> str:
+    if not isinstance(x, str) or not 0 < len(x) <= 128:
+        raise WireError("schema", f"{what}: expected a short string, got {type(x).__name__}")
+    return x
+
+
+def _list(x: Any, what: str, n: int | None = None) -> list[Any]:
+    if not isinstance(x, list) or len(x) > MAX_ITEMS or (n is not None and len(x) != n):
+        raise WireError("schema", f"{what}: expected a list{f' of {n}' if n else ''}")
+    return x
+
+
+def _vec(x: Any, what: str, n: int) -> list[float]:
+    return [_num(v, what) for v in _list(x, what, n)]
+
+
+def _dpose(x: Any) -> Pose:
+    return Pose(*_vec(x, "pose", 4))
+
+
+def _dgimbal(x: Any) -> Gimbal:
+    return Gimbal(*_vec(x, "gimbal", 2))
+
+
+def _dpoints(x: Any) -> np.ndarray:
+    pts = [_vec(p, "detection", 2) for p in _list(x, "detections")]
+    return np.array(pts, dtype=float).reshape(-1, 2)
+
+
+def _field(m: dict[str, Any], key: str) -> Any:
+    if key not in m:
+        raise WireError("schema", f"missing field {key!r}")
+    return m[key]
+
+
+def _drecord(x: Any) -> ObsRecord:
+    if not isinstance(x, dict):
+        raise WireError("schema", "record: expected a map")
+    return ObsRecord(
+        _str(_field(x, "o"), "origin"),
+        _int(_field(x, "q"), "seq"),
+        _int(_field(x, "s"), "step"),
+        _dpose(_field(x, "p")),
+        _dgimbal(_field(x, "g")),
+        _dpoints(_field(x, "d")),
+    )
+
+
+def _dobs(m: dict[str, Any]) -> ObsMessage:
+    return ObsMessage(
+        _str(m["u"], "uav"), _int(m["s"], "step"), _dpose(m["p"]), _dgimbal(m["g"]), _dpoints(m["d"])
+    )
+
+
+def _dcmd(m: dict[str, Any]) -> CmdMessage:
+    uav, step = _str(m["u"], "uav"), _int(m["s"], "step")
+    heading, pan, tilt = _vec(m["c"], "command", 3)
+    r = m["r"]
+    if not isinstance(r, dict):
+        raise WireError("schema", "report: expected a map")
+    tracks = tuple(
+        (_str(t[0], "track id"), *_vec(t[1:], "track", 3)) for t in (_list(x, "track", 4) for x in _list(r["t"], "tracks"))
+    )
+    report = AgentReport(uav, step, _str(r["m"], "mode"), tracks, _str(r["h"], "digest"), _num(r["e"], "entropy"))
+    return CmdMessage(Command(uav, step, heading, pan, tilt), report)
+
+
+def _dradio(m: dict[str, Any]) -> tuple[RadioBundle, float]:
+    records = tuple(_drecord(r) for r in _list(m["r"], "records"))
+    bundle = RadioBundle(_str(m["u"], "sender"), _int(m["s"], "step"), _dpose(m["p"]), _str(m["m"], "mode"), records)
+    return bundle, _num(m.get("w", 0.0), "sent time")
+
+
+def _dctl(m: dict[str, Any]) -> CtlMessage:
+    return CtlMessage(_str(m["o"], "op"), _int(m["s"], "step"), str(m.get("why", "")))
+
+
+def _dfinal(m: dict[str, Any]) -> FinalMessage:
+    shape = tuple(_int(n, "shape", 1) for n in _list(m["shape"], "shape", 2))
+    raw = m["q"]
+    if not isinstance(raw, bytes) or len(raw) != 8 * shape[0] * shape[1]:
+        raise WireError("schema", "map: wrong byte count")
+    q = np.frombuffer(raw, dtype="<f8").reshape(shape).astype(np.float64)
+    if not np.all(np.isfinite(q)):
+        raise WireError("nonfinite", "map")
+    bad = m.get("bad", {})
+    if not isinstance(bad, dict):
+        raise WireError("schema", "bad-input counts: expected a map")
+    return FinalMessage(_str(m["u"], "uav"), _int(m["s"], "step"), q, {str(k): int(v) for k, v in bad.items()})
+
+
+def _dprogress(m: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in m.items() if k not in ("v", "k")}
+
+
+DECODERS: dict[str, Callable[[dict[str, Any]], Any]] = {
+    "obs": _dobs,
+    "cmd": _dcmd,
+    "radio": _dradio,
+    "ctl": _dctl,
+    "final": _dfinal,
+    "progress": _dprogress,
+}
+
+
+def decode(kind: str, payload: bytes) -> Any:
+    """Decode one message of ``kind``; raise WireError for anything else."""
+    limit = MAX_FINAL_BYTES if kind == "final" else MAX_BYTES
+    if len(payload) > limit:
+        raise WireError("oversize", f"{len(payload)} bytes > {limit}")
+    try:
+        m = msgpack.unpackb(payload, raw=False, strict_map_key=True)
+    except Exception as e:  # msgpack raises several types for bad bytes
+        raise WireError("undecodable", type(e).__name__) from None
+    if not isinstance(m, dict):
+        raise WireError("undecodable", "not a map")
+    if m.get("v") != VERSION:
+        raise WireError("version", f"version {m.get('v')!r}, expected {VERSION}")
+    if m.get("k") != kind:
+        raise WireError("schema", f"kind {m.get('k')!r}, expected {kind!r}")
+    try:
+        return DECODERS[kind](m)
+    except (KeyError, TypeError, IndexError, ValueError) as e:
+        if isinstance(e, WireError):
+            raise
+        raise WireError("schema", f"{type(e).__name__}: {e}") from None
