@@ -34,10 +34,13 @@ class Sample:
 class Subscription:
     """A bounded FIFO of samples; ``offer`` runs on the loop thread and never blocks."""
 
-    def __init__(self, maxsize: int = 1024, overflow: Overflow = Overflow.DROP_OLDEST) -> None:
+    def __init__(
+        self, maxsize: int = 1024, overflow: Overflow = Overflow.DROP_OLDEST, notify: asyncio.Event | None = None
+    ) -> None:
         if maxsize < 1:
             raise ValueError("maxsize must be >= 1")
         self.maxsize, self.overflow = maxsize, overflow
+        self.notify = notify  # set on every offer: lets one task wait on several subscriptions
         self._items: deque[Sample] = deque()
         self._ready = asyncio.Event()
         self.received = 0
@@ -55,6 +58,8 @@ class Subscription:
             self._items.popleft()
         self._items.append(sample)
         self._ready.set()
+        if self.notify is not None:
+            self.notify.set()
 
     def get_nowait(self) -> Sample | None:
         if not self._items:
@@ -96,7 +101,13 @@ class Bus(ABC):
         """Publish without waiting for anyone."""
 
     @abstractmethod
-    def subscribe(self, key_expr: str, maxsize: int = 1024, overflow: Overflow = Overflow.DROP_OLDEST) -> Subscription:
+    def subscribe(
+        self,
+        key_expr: str,
+        maxsize: int = 1024,
+        overflow: Overflow = Overflow.DROP_OLDEST,
+        notify: asyncio.Event | None = None,
+    ) -> Subscription:
         """Samples of every key matching ``key_expr``, from now on."""
 
     @abstractmethod
@@ -104,7 +115,7 @@ class Bus(ABC):
         """Say "I am alive" on ``key`` until undeclared or the process dies."""
 
     @abstractmethod
-    def watch_alive(self, key_expr: str) -> Subscription:
+    def watch_alive(self, key_expr: str, notify: asyncio.Event | None = None) -> Subscription:
         """Liveliness samples (``alive`` True or False) of matching tokens,
         starting with the tokens alive now."""
 
@@ -150,8 +161,14 @@ class MemoryBus(Bus):
             if key_matches(expr, key):
                 sub.offer(Sample(key, payload))
 
-    def subscribe(self, key_expr: str, maxsize: int = 1024, overflow: Overflow = Overflow.DROP_OLDEST) -> Subscription:
-        sub = Subscription(maxsize, overflow)
+    def subscribe(
+        self,
+        key_expr: str,
+        maxsize: int = 1024,
+        overflow: Overflow = Overflow.DROP_OLDEST,
+        notify: asyncio.Event | None = None,
+    ) -> Subscription:
+        sub = Subscription(maxsize, overflow, notify)
         self._subs.append((key_expr, sub))
         return sub
 
@@ -159,8 +176,8 @@ class MemoryBus(Bus):
         self._set_alive(key, True)
         return _MemoryToken(self, key)
 
-    def watch_alive(self, key_expr: str) -> Subscription:
-        sub = Subscription(4096, Overflow.DROP_NEWEST)
+    def watch_alive(self, key_expr: str, notify: asyncio.Event | None = None) -> Subscription:
+        sub = Subscription(4096, Overflow.DROP_NEWEST, notify)
         for key in sorted(self._tokens):
             if key_matches(key_expr, key):
                 sub.offer(Sample(key, b"", True))

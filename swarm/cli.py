@@ -1,8 +1,12 @@
 """The ``swarm`` command.
 
-    swarm run [SCENARIO.toml] [--runner inproc] [--seed N] [--set KEY=VALUE ...] [--out DIR]
+    swarm run [SCENARIO.toml] [--runner zenoh|inproc] [--mode lockstep|realtime]
+              [--seed N] [--set KEY=VALUE ...] [--out DIR]
     swarm scenario            print the built-in default scenario (commented TOML)
     swarm bench               print the benchmark figures as one JSON object
+    swarm router [--listen ENDPOINT]
+    swarm world SCENARIO --connect ENDPOINT [--run-id ID] [--out DIR]
+    swarm agent --id UAV SCENARIO --connect ENDPOINT [--run-id ID]
 
 Exit status: 0 done, 1 the run failed, 2 bad input (scenario or arguments),
 130 interrupted.
@@ -11,6 +15,7 @@ Exit status: 0 done, 1 the run failed, 2 bad input (scenario or arguments),
 from __future__ import annotations
 
 import argparse
+import asyncio
 import json
 import logging
 import sys
@@ -20,8 +25,23 @@ from typing import Sequence
 from swarm import scenario as scn
 
 log = logging.getLogger("swarm")
+EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
+
+
+def _add_scenario_args(p: argparse.ArgumentParser, required: bool) -> None:
+    p.add_argument("scenario", nargs=None if required else "?", help="scenario TOML merged over the default")
+    p.add_argument("--seed", type=int, help="override the scenario's seed")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+
+
+def _add_zenoh_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--connect", help="Zenoh endpoint of the router, e.g. tcp/127.0.0.1:7447")
+    p.add_argument("--run-id", default="default", help="the run's id: keys are scoped by it")
+    p.add_argument("--mode", choices=["lockstep", "realtime"], default="lockstep")
+    p.add_argument("--zenoh-config", help="a Zenoh json5 config file (see deploy/)")
+    p.add_argument("--watch-launcher", action="store_true", help=argparse.SUPPRESS)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -29,14 +49,26 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a mission and write a run folder")
-    run.add_argument("scenario", nargs="?", help="scenario TOML merged over the default")
-    run.add_argument("--runner", choices=["inproc"], default="inproc")
-    run.add_argument("--seed", type=int, help="override the scenario's seed")
-    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    _add_scenario_args(run, required=False)
+    run.add_argument("--runner", choices=["zenoh", "inproc"], default="zenoh")
+    run.add_argument("--mode", choices=["lockstep", "realtime"], default="lockstep")
+    run.add_argument("--zenoh-config", help="a Zenoh json5 config file for the world and agents")
     run.add_argument("--out", help="run folder (default: runs/<time>-<name>-s<seed>)")
     sub.add_parser("scenario", help="print the built-in default scenario")
     bench = sub.add_parser("bench", help="print benchmark figures as JSON")
     bench.add_argument("--quick", action="store_true", help="fewer repeats (for a smoke check)")
+    router = sub.add_parser("router", help="run a Zenoh router for swarms on several hosts")
+    router.add_argument("--listen", default="tcp/127.0.0.1:7447")
+    router.add_argument("--zenoh-config", help="a Zenoh json5 config file")
+    world = sub.add_parser("world", help="run the world process of a swarm")
+    _add_scenario_args(world, required=True)
+    _add_zenoh_args(world)
+    world.add_argument("--out", help="run folder (default: runs/<time>-<name>-s<seed>)")
+    world.add_argument("--t0", type=float, default=0.0, help=argparse.SUPPRESS)
+    agent = sub.add_parser("agent", help="run one UAV agent process")
+    _add_scenario_args(agent, required=True)
+    _add_zenoh_args(agent)
+    agent.add_argument("--id", required=True, help="the UAV's id in the scenario")
     return p
 
 
@@ -48,19 +80,36 @@ def _load(args: argparse.Namespace) -> scn.Scenario:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from swarm.lockstep import run_inproc
-    from swarm.outputs import default_run_dir, result_paragraph, write_run
-    from swarm.snapshot import final_maps_and_footprints
+    from swarm.outputs import default_run_dir, result_paragraph
 
     sc = _load(args)
     out = Path(args.out) if args.out else default_run_dir(sc)
-    result = run_inproc(sc)
-    summary = result.recorder.summary(result.wall_time_s, result.interrupted)
-    maps, footprints = final_maps_and_footprints(result)
-    write_run(out, sc, summary, result.recorder.rows, maps, footprints)
+    if args.runner == "inproc":
+        if args.mode != "lockstep":
+            raise SystemExit("swarm: --runner inproc runs in lockstep only")
+        summary = _run_inproc(sc, out)
+    else:
+        from swarm.runtime.run import run_zenoh
+
+        summary = asyncio.run(run_zenoh(sc, out, args.mode, args.zenoh_config))
+        if summary is None:
+            return EXIT_FAILED
     print(result_paragraph(summary))
     print(f"Run folder: {out}")
-    return EXIT_INTERRUPTED if result.interrupted else 0
+    return EXIT_INTERRUPTED if summary.get("interrupted") else 0
+
+
+def _run_inproc(sc: scn.Scenario, out: Path) -> dict:
+    from swarm.lockstep import run_inproc
+    from swarm.outputs import write_run
+    from swarm.snapshot import final_maps_and_footprints
+
+    result = run_inproc(sc)
+    summary = result.recorder.summary(result.wall_time_s, result.interrupted)
+    summary["bad_input"] = {}
+    maps, footprints = final_maps_and_footprints(result)
+    write_run(out, sc, summary, result.recorder.rows, maps, footprints)
+    return summary
 
 
 def cmd_scenario(_: argparse.Namespace) -> int:
@@ -75,6 +124,18 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_child(args: argparse.Namespace) -> int:
+    from swarm.runtime.run import serve_child
+
+    return asyncio.run(serve_child(args.command, args, _load(args)))
+
+
+def cmd_router(args: argparse.Namespace) -> int:
+    from swarm.runtime.run import serve_router
+
+    return asyncio.run(serve_router(args.listen, args.zenoh_config))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     logging.basicConfig(
@@ -82,7 +143,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
         stream=sys.stderr,
     )
-    handlers = {"run": cmd_run, "scenario": cmd_scenario, "bench": cmd_bench}
+    handlers = {"run": cmd_run, "scenario": cmd_scenario, "bench": cmd_bench, "router": cmd_router,
+                "world": cmd_child, "agent": cmd_child}
     try:
         return handlers[args.command](args)
     except scn.ScenarioError as e:

@@ -22,8 +22,8 @@ from typing import Callable, Protocol
 from agents.brain import AgentBrain
 from agents.belief import BeliefModel
 from agents.records import Command, RadioBundle
-from agents.world_model import World
-from swarm.recorder import Recorder, Truth, report_of
+from agents.world_model import UavObservation, World
+from swarm.recorder import AgentReport, Recorder, Truth, report_of
 from swarm.scenario import Scenario
 
 log = logging.getLogger(__name__)
@@ -54,6 +54,46 @@ class PerfectRadio:
         return sorted(got, key=lambda b: (b.sender, b.step))
 
 
+class WorldSide:
+    """The world and the recorder, stepped the same way by both drivers."""
+
+    def __init__(self, scenario: Scenario, runner: str) -> None:
+        self.world = World(scenario)
+        self.recorder = Recorder(scenario, runner)
+
+    @property
+    def step(self) -> int:
+        return self.world.state.step
+
+    def observe(self) -> dict[str, UavObservation]:
+        return self.world.observe()
+
+    def finish(
+        self,
+        observations: dict[str, UavObservation],
+        commands: dict[str, Command],
+        reports: dict[str, AgentReport],
+    ) -> None:
+        """Record step k's truth and reports, then apply the commands: k -> k + 1."""
+        truth = Truth(
+            step=self.step,
+            target_xy=self.world.state.target_xy.copy(),
+            uavs={uid: (o.pose.x_m, o.pose.y_m, o.pose.heading_rad) for uid, o in observations.items()},
+            detected={uid: tuple(sorted({t for t in o.truth_ids if t is not None})) for uid, o in observations.items()},
+        )
+        self.recorder.record(truth, reports)
+        self.world.advance(commands)
+
+    def kill(self, uav_id: str) -> None:
+        """A UAV's process died: it leaves the world at the current step."""
+        if self.world.state.uavs[uav_id].alive:
+            self.world.kill(uav_id)
+            self.recorder.died[uav_id] = self.step
+
+    def done(self) -> bool:
+        return self.step >= self.recorder.scenario.mission.steps or self.recorder.stop_reached()
+
+
 @dataclass
 class RunResult:
     recorder: Recorder
@@ -70,30 +110,28 @@ def run_inproc(
 ) -> RunResult:
     """Run the whole mission in this process; deterministic for a scenario."""
     started = time.perf_counter()
-    world = World(scenario)
+    side = WorldSide(scenario, "inproc")
     model = BeliefModel.from_scenario(scenario)
     brains = {u.id: AgentBrain(scenario, u.id, model) for u in sorted(scenario.uavs, key=lambda u: u.id)}
     radio = radio or PerfectRadio()
-    recorder = Recorder(scenario, "inproc")
     interrupted = False
     try:
-        for k in range(scenario.mission.steps):
-            _one_step(k, world, brains, radio, recorder)
+        while not side.done():
+            k = side.step
+            _one_step(k, side, brains, radio)
             if on_step is not None:
-                on_step(k, recorder)
-            if recorder.stop_reached():
-                break
+                on_step(k, side.recorder)
     except KeyboardInterrupt:
         interrupted = True
-        log.warning("interrupted at step %d", len(recorder.rows))
-    return RunResult(recorder, world, brains, time.perf_counter() - started, interrupted)
+        log.warning("interrupted at step %d", side.step)
+    return RunResult(side.recorder, side.world, brains, time.perf_counter() - started, interrupted)
 
 
-def _one_step(k: int, world: World, brains: dict[str, AgentBrain], radio: Radio, recorder: Recorder) -> None:
-    observations = world.observe()
+def _one_step(k: int, side: WorldSide, brains: dict[str, AgentBrain], radio: Radio) -> None:
+    observations = side.observe()
     live = sorted(observations)
     commands: dict[str, Command] = {}
-    reports = {}
+    reports: dict[str, AgentReport] = {}
     for uid in live:
         obs = observations[uid]
         brain = brains[uid]
@@ -101,11 +139,4 @@ def _one_step(k: int, world: World, brains: dict[str, AgentBrain], radio: Radio,
         radio.send(k, bundle, live)
         commands[uid] = cmd
         reports[uid] = report_of(uid, k, brain.mode, brain.confirmed_tracks(), brain.belief.q)
-    truth = Truth(
-        step=k,
-        target_xy=world.state.target_xy.copy(),
-        uavs={uid: (o.pose.x_m, o.pose.y_m, o.pose.heading_rad) for uid, o in observations.items()},
-        detected={uid: tuple(sorted({t for t in o.truth_ids if t is not None})) for uid, o in observations.items()},
-    )
-    recorder.record(truth, reports)
-    world.advance(commands)
+    side.finish(observations, commands, reports)

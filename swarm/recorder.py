@@ -58,6 +58,7 @@ class Truth:
 class Recorder:
     scenario: Scenario
     runner: str
+    mode: str = "lockstep"
     rows: list[dict[str, Any]] = field(default_factory=list)
     first_detection: dict[str, tuple[int, str]] = field(default_factory=dict)
     all_found_step: int | None = None
@@ -103,7 +104,7 @@ class Recorder:
             "scenario": self.scenario.name,
             "seed": self.scenario.seed,
             "runner": self.runner,
-            "mode": "lockstep",
+            "mode": self.mode,
             "steps": steps,
             "sim_time_s": round(steps * dt, 9),
             "wall_time_s": wall_time_s,

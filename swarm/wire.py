@@ -40,6 +40,7 @@ class ObsMessage:
     pose: Pose
     gimbal: Gimbal
     detections: np.ndarray  # (N, 2)
+    live: tuple[str, ...]  # the UAVs the world observes at this step
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,7 @@ class FinalMessage:
     step: int
     q: np.ndarray
     bad_input: dict[str, int]
+    stats: dict[str, float]  # the agent's own counters (radio latency and such)
 
 
 # ------------------------------------------------------------------ encode
@@ -85,7 +87,8 @@ def _pack(kind: str, body: dict[str, Any]) -> bytes:
 
 
 def encode_obs(m: ObsMessage) -> bytes:
-    return _pack("obs", {"u": m.uav, "s": m.step, "p": _pose(m.pose), "g": _gimbal(m.gimbal), "d": _points(m.detections)})
+    body = {"u": m.uav, "s": m.step, "p": _pose(m.pose), "g": _gimbal(m.gimbal), "d": _points(m.detections)}
+    return _pack("obs", {**body, "l": list(m.live)})
 
 
 def encode_cmd(m: CmdMessage) -> bytes:
@@ -105,7 +108,8 @@ def encode_ctl(m: CtlMessage) -> bytes:
 
 def encode_final(m: FinalMessage) -> bytes:
     q = np.ascontiguousarray(m.q, dtype="<f8")
-    return _pack("final", {"u": m.uav, "s": m.step, "shape": list(q.shape), "q": q.tobytes(), "bad": m.bad_input})
+    body = {"u": m.uav, "s": m.step, "shape": list(q.shape), "q": q.tobytes(), "bad": m.bad_input}
+    return _pack("final", {**body, "st": {k: float(v) for k, v in m.stats.items()}})
 
 
 def encode_progress(body: dict[str, Any]) -> bytes:
@@ -176,8 +180,9 @@ def _drecord(x: Any) -> ObsRecord:
 
 
 def _dobs(m: dict[str, Any]) -> ObsMessage:
+    live = tuple(_str(x, "live") for x in _list(m["l"], "live"))
     return ObsMessage(
-        _str(m["u"], "uav"), _int(m["s"], "step"), _dpose(m["p"]), _dgimbal(m["g"]), _dpoints(m["d"])
+        _str(m["u"], "uav"), _int(m["s"], "step"), _dpose(m["p"]), _dgimbal(m["g"]), _dpoints(m["d"]), live
     )
 
 
@@ -215,7 +220,11 @@ def _dfinal(m: dict[str, Any]) -> FinalMessage:
     bad = m.get("bad", {})
     if not isinstance(bad, dict):
         raise WireError("schema", "bad-input counts: expected a map")
-    return FinalMessage(_str(m["u"], "uav"), _int(m["s"], "step"), q, {str(k): int(v) for k, v in bad.items()})
+    stats = m.get("st", {})
+    if not isinstance(stats, dict):
+        raise WireError("schema", "stats: expected a map")
+    counts = {str(k): int(v) for k, v in bad.items()}
+    return FinalMessage(_str(m["u"], "uav"), _int(m["s"], "step"), q, counts, {str(k): _num(v, "stat") for k, v in stats.items()})
 
 
 def _dprogress(m: dict[str, Any]) -> dict[str, Any]:

@@ -83,8 +83,14 @@ class ZenohBus(Bus):
         except RuntimeError:  # the loop is closed: the process is shutting down
             pass
 
-    def subscribe(self, key_expr: str, maxsize: int = 1024, overflow: Overflow = Overflow.DROP_OLDEST) -> Subscription:
-        sub = Subscription(maxsize, overflow)
+    def subscribe(
+        self,
+        key_expr: str,
+        maxsize: int = 1024,
+        overflow: Overflow = Overflow.DROP_OLDEST,
+        notify: asyncio.Event | None = None,
+    ) -> Subscription:
+        sub = Subscription(maxsize, overflow, notify)
 
         def handler(s: zenoh.Sample) -> None:
             self._handoff(sub, Sample(str(s.key_expr), s.payload.to_bytes()))
@@ -98,8 +104,8 @@ class ZenohBus(Bus):
         self._tokens.append(token)
         return token
 
-    def watch_alive(self, key_expr: str) -> Subscription:
-        sub = Subscription(4096, Overflow.DROP_NEWEST)
+    def watch_alive(self, key_expr: str, notify: asyncio.Event | None = None) -> Subscription:
+        sub = Subscription(4096, Overflow.DROP_NEWEST, notify)
 
         def handler(s: zenoh.Sample) -> None:
             self._handoff(sub, Sample(str(s.key_expr), b"", s.kind == zenoh.SampleKind.PUT))

@@ -1,0 +1,172 @@
+"""The UAV agent process: the brain behind a bus.
+
+Lockstep (DESIGN.md section 2): the agent takes the world's observation of
+step k, waits until it holds the bundle of step k - 1 of every live peer
+(live: observed by the world at k and with its liveliness token still
+there), hands the brain the bundles the radio delivers at k, and publishes
+its radio bundle and then its command (with its report) for k. Realtime:
+the same, but it never waits for peers: the brain gets what has arrived.
+
+The agent stops on the world's or the launcher's ``stop``, on SIGINT or
+SIGTERM, or when the launcher it was started by is gone; before leaving it
+sends its final map and counters.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+
+import numpy as np
+
+from agents.brain import AgentBrain
+from swarm import keys, wire
+from swarm.bus import Bus, Overflow
+from swarm.lockstep import PerfectRadio
+from swarm.recorder import report_of
+from swarm.runtime.common import (
+    STARTUP_TIMEOUT_S,
+    STEP_TIMEOUT_S,
+    BadInput,
+    Membership,
+    RuntimeFailure,
+    install_stop_signals,
+    wait_for,
+)
+from swarm.scenario import Scenario
+
+log = logging.getLogger(__name__)
+LAUNCHER = "launcher"
+
+
+class Agent:
+    def __init__(self, sc: Scenario, uav_id: str, run_id: str, bus: Bus, mode: str, watch_launcher: bool) -> None:
+        self.sc, self.id, self.run, self.bus, self.mode = sc, uav_id, run_id, bus, mode
+        self.watch_launcher = watch_launcher
+        self.brain = AgentBrain(sc, uav_id)
+        self.radio = PerfectRadio()
+        self.bad = BadInput()
+        self.notify = asyncio.Event()
+        self.stop = asyncio.Event()
+        self.held: dict[str, int] = {}  # peer -> newest step of its bundles received
+        self.latency_ms: list[float] = []
+        self.step = -1
+        n = self.notify
+        self.obs_sub = bus.subscribe(keys.obs(run_id, uav_id), 64, Overflow.DROP_NEWEST, n)
+        self.radio_sub = bus.subscribe(keys.all_of(run_id, "radio"), 1 << 16, Overflow.DROP_NEWEST, n)
+        self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
+        self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))
+
+    # --- inbound -------------------------------------------------------------
+    def _pump(self) -> None:
+        """Move everything that has arrived into the agent's state."""
+        self.members.update()
+        for s in self.ctl_sub.drain():
+            msg = self.bad.decode("ctl", s)
+            if msg is not None and msg.op == "stop":
+                log.info("stop at step %d: %s", msg.step, msg.reason)
+                self.stop.set()
+        if self.watch_launcher and LAUNCHER in self.members.dead:
+            log.warning("the launcher is gone: stopping")
+            self.stop.set()
+        now = time.time()
+        for s in self.radio_sub.drain():
+            got = self.bad.decode("radio", s, claimed=lambda m: m[0].sender)
+            if got is None or got[0].sender == self.id:
+                continue
+            bundle, sent_wall_s = got
+            if sent_wall_s > 0:
+                self.latency_ms.append((now - sent_wall_s) * 1e3)
+            self.held[bundle.sender] = max(self.held.get(bundle.sender, -1), bundle.step)
+            self.radio.send(bundle.step, bundle, [self.id])
+
+    def _next_obs(self) -> wire.ObsMessage | None:
+        while (s := self.obs_sub.get_nowait()) is not None:
+            msg = self.bad.decode("obs", s, claimed=lambda m: m.uav)
+            if msg is None:
+                continue
+            if msg.step <= self.step:
+                self.bad.drop("obs", "stale", f"step {msg.step} after {self.step}")
+                continue
+            return msg
+        return None
+
+    def _ready_to_step(self, obs: wire.ObsMessage) -> bool:
+        self._pump()
+        return self._peers_ready(obs) or self.stop.is_set()
+
+    def _peers_ready(self, obs: wire.ObsMessage) -> bool:
+        if self.mode == "realtime" or obs.step == 0:
+            return True
+        return all(
+            self.held.get(p, -1) >= obs.step - 1 or p in self.members.dead for p in obs.live if p != self.id
+        )
+
+    # --- the loop --------------------------------------------------------------
+    async def serve(self) -> None:
+        token = self.bus.declare_token(keys.alive(self.run, self.id))
+        try:
+            while not self.stop.is_set():
+                obs = await self._await_obs()
+                if obs is None:
+                    break
+                await wait_for(
+                    self.notify,
+                    lambda: self._ready_to_step(obs),
+                    STEP_TIMEOUT_S,
+                    lambda: f"the bundles of step {obs.step - 1} from {self._missing(obs)}",
+                )
+                if self.stop.is_set():
+                    break
+                self._step(obs)
+        finally:
+            self._send_final()
+            token.undeclare()
+
+    async def _await_obs(self) -> wire.ObsMessage | None:
+        box: list[wire.ObsMessage | None] = [None]
+
+        def ready() -> bool:
+            self._pump()
+            box[0] = box[0] or self._next_obs()
+            return box[0] is not None or self.stop.is_set()
+
+        timeout = STARTUP_TIMEOUT_S if self.step < 0 else STEP_TIMEOUT_S
+        await wait_for(self.notify, ready, timeout, lambda: f"the observation of step {self.step + 1}")
+        return box[0]
+
+    def _missing(self, obs: wire.ObsMessage) -> list[str]:
+        return [p for p in obs.live if p != self.id and self.held.get(p, -1) < obs.step - 1]
+
+    def _step(self, obs: wire.ObsMessage) -> None:
+        k = obs.step
+        inbox = self.radio.deliver(k, self.id)
+        cmd, bundle = self.brain.step(k, obs.pose, obs.gimbal, obs.detections, inbox)
+        report = report_of(self.id, k, self.brain.mode, self.brain.confirmed_tracks(), self.brain.belief.q)
+        self.bus.put(keys.radio(self.run, self.id), wire.encode_radio(bundle, time.time()))
+        self.bus.put(keys.cmd(self.run, self.id), wire.encode_cmd(wire.CmdMessage(cmd, report)))
+        self.step = k
+
+    def _send_final(self) -> None:
+        stats: dict[str, float] = {"radio_latency_n": float(len(self.latency_ms))}
+        if self.latency_ms:
+            p50, p99 = np.percentile(self.latency_ms, [50, 99])
+            stats.update(radio_latency_p50_ms=float(p50), radio_latency_p99_ms=float(p99))
+        msg = wire.FinalMessage(self.id, max(self.step, 0), self.brain.belief.q, dict(self.bad.counts), stats)
+        self.bus.put(keys.final(self.run, self.id), wire.encode_final(msg))
+
+
+async def run_agent(sc: Scenario, uav_id: str, run_id: str, bus: Bus, mode: str, watch_launcher: bool) -> int:
+    """Serve one agent until the run stops; 0 on a clean stop."""
+    agent = Agent(sc, uav_id, run_id, bus, mode, watch_launcher)
+    install_stop_signals(agent.stop)
+    try:
+        await agent.serve()
+    except RuntimeFailure as e:
+        log.error("%s: %s", uav_id, e)
+        return 1
+    finally:
+        await asyncio.sleep(0.05)  # let the final message leave before the session closes
+    log.info("%s stopped after step %d", uav_id, agent.step)
+    return 0
