@@ -16,7 +16,6 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from swarm import scenario as scn
-from swarm.figures import draw_mission
 
 SUMMARY = "summary.json"
 TIMELINE = "timeline.jsonl"
@@ -59,6 +58,8 @@ def write_run(
     maps: Mapping[str, np.ndarray],
     footprints: Mapping[str, np.ndarray],
 ) -> None:
+    from swarm.figures import draw_mission  # matplotlib: imported only when a figure is drawn
+
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / SCENARIO, scn.to_toml(sc))
     write_lines_atomic(out / TIMELINE, rows)

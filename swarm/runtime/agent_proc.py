@@ -51,6 +51,7 @@ class Agent:
         self.stop = asyncio.Event()
         self.held: dict[str, int] = {}  # peer -> newest step of its bundles received
         self.latency_ms: list[float] = []
+        self.busy_s = 0.0  # time spent stepping (brain, encode, publish), for the runtime counters
         self.step = -1
         n = self.notify
         self.obs_sub = bus.subscribe(keys.obs(run_id, uav_id), 64, Overflow.DROP_NEWEST, n)
@@ -140,6 +141,7 @@ class Agent:
         return [p for p in obs.live if p != self.id and self.held.get(p, -1) < obs.step - 1]
 
     def _step(self, obs: wire.ObsMessage) -> None:
+        t0 = time.perf_counter()
         k = obs.step
         inbox = self.radio.deliver(k, self.id)
         cmd, bundle = self.brain.step(k, obs.pose, obs.gimbal, obs.detections, inbox)
@@ -147,9 +149,10 @@ class Agent:
         self.bus.put(keys.radio(self.run, self.id), wire.encode_radio(bundle, time.time()))
         self.bus.put(keys.cmd(self.run, self.id), wire.encode_cmd(wire.CmdMessage(cmd, report)))
         self.step = k
+        self.busy_s += time.perf_counter() - t0
 
     def _send_final(self) -> None:
-        stats: dict[str, float] = {"radio_latency_n": float(len(self.latency_ms))}
+        stats: dict[str, float] = {"radio_latency_n": float(len(self.latency_ms)), "busy_s": self.busy_s}
         if self.latency_ms:
             p50, p99 = np.percentile(self.latency_ms, [50, 99])
             stats.update(radio_latency_p50_ms=float(p50), radio_latency_p99_ms=float(p99))

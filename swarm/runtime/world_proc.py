@@ -102,6 +102,7 @@ class WorldProcess:
                 lambda: f"the agents {sorted(set(self.uavs) - self.members.alive)} to come alive",
             )
             self.runtime["startup_s"] = time.time() - self.t0_wall_s if self.t0_wall_s else None
+            log.info("all %d agents alive: stepping (%s)", len(self.uavs), self.mode)
             started = time.perf_counter()
             while not self.side.done() and not self.stop.is_set():
                 await (self._lockstep_step() if self.mode == "lockstep" else self._realtime_step())
@@ -207,7 +208,11 @@ class WorldProcess:
             for name, n in f.bad_input.items():
                 bad[name] = bad.get(name, 0) + n
         summary["bad_input"] = dict(sorted(bad.items()))
-        summary["runtime"] = {**self.runtime, **_latency(self.finals)}
+        summary["runtime"] = {
+            **self.runtime,
+            **_latency(self.finals),
+            "agent_busy_s": {u: f.stats.get("busy_s") for u, f in sorted(self.finals.items())},
+        }
         maps = {u: f.q for u, f in self.finals.items()}
         write_run(self.out, self.sc, summary, rec.rows, maps, self._footprints())
         log.info("run folder written: %s", self.out)

@@ -1,0 +1,139 @@
+"""The multi-process runtime on real processes and a real Zenoh router.
+
+The decisive test: one core, two drivers, same bits. Then deaths, signals
+and failures of processes, and the realtime mode.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from swarm import scenario as scn
+from swarm.lockstep import run_inproc
+from swarm.runtime.launcher import ProcessFailed, open_swarm
+
+NOT_COMPARED = ("wall_time_s", "runner", "runtime", "bad_input")
+
+
+def _timeline(folder: Path) -> list[dict[str, Any]]:
+    return [json.loads(line) for line in (folder / "timeline.jsonl").read_text().splitlines()]
+
+
+def _comparable(summary: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in summary.items() if k not in NOT_COMPARED}
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+async def test_zenoh_lockstep_gives_the_inproc_bits(seed: int, tmp_path: Path) -> None:
+    sc = scn.load(None, [f"seed={seed}"])
+    ref = run_inproc(sc)
+    async with open_swarm(sc, tmp_path, "lockstep") as live:
+        await live.wait_finished(180)
+        summary = live.summary()
+    assert summary["runner"] == "zenoh" and summary["steps"] == sc.mission.steps
+    assert _comparable(summary) == _comparable(json.loads(json.dumps(ref.recorder.summary(0.0))))
+    got = _timeline(tmp_path)
+    assert len(got) == len(ref.recorder.rows)
+    for mine, theirs in zip(got, json.loads(json.dumps(ref.recorder.rows))):
+        assert mine["agents"] == theirs["agents"], f"step {mine['step']} differs"
+        assert mine == theirs
+    assert summary["bad_input"] == {}
+
+
+async def test_a_sigkilled_agent_is_noticed_and_the_mission_goes_on(tmp_path: Path) -> None:
+    sc = scn.load(None, ["mission.duration_s=45"])  # 150 steps
+    async with open_swarm(sc, tmp_path, "lockstep") as live:
+        await live.wait_until(lambda p: p["step"] >= 40, timeout_s=60)
+        live.kill("uav-2")
+        await live.wait_finished(120)
+        summary = live.summary()
+    assert summary["steps"] == 150
+    assert [d["id"] for d in summary["died"]] == ["uav-2"]
+    assert 40 <= summary["died"][0]["step"] < 150
+    rows = _timeline(tmp_path)
+    died = summary["died"][0]["step"]
+    assert all("uav-2" in r["agents"] for r in rows[:died])
+    assert all(list(r["agents"]) == ["uav-1"] for r in rows[died:])
+    assert [a["id"] for a in summary["agents"]] == ["uav-1", "uav-2"]
+
+
+async def test_a_killed_world_fails_the_run_naming_it(tmp_path: Path) -> None:
+    sc = scn.load(None, ["mission.duration_s=60"])
+    with pytest.raises(ProcessFailed) as err:
+        async with open_swarm(sc, tmp_path, "lockstep") as live:
+            await live.wait_until(lambda p: p["step"] >= 10, timeout_s=60)
+            live.procs["world"].send_signal(signal.SIGKILL)
+            await live.wait_finished(30)
+    assert err.value.name == "world" and err.value.code == -signal.SIGKILL
+    assert "world" in str(err.value)
+
+
+def _swarm_pids(marker: str) -> list[int]:
+    """Live processes whose command line mentions ``marker`` (our run folder)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                cmdline = (entry / "cmdline").read_bytes().decode(errors="replace")
+            except OSError:
+                continue
+            if marker in cmdline and int(entry.name) != os.getpid():
+                pids.append(int(entry.name))
+    return pids
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_stops_the_whole_swarm_within_2_s(sig: int, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "swarm.cli", "run", "--runner", "zenoh", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while not (out / "logs" / "world.log").exists() or "step" not in _progress_text(out):
+            assert time.monotonic() < deadline, "the swarm never started"
+            assert proc.poll() is None, proc.stdout.read().decode() if proc.stdout else ""
+            time.sleep(0.1)
+        time.sleep(0.5)
+        t0 = time.monotonic()
+        proc.send_signal(sig)
+        proc.wait(timeout=10)
+        elapsed = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert elapsed < 2.0
+    assert proc.returncode == 130
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is True
+    assert 0 < summary["steps"] < 1000
+    assert _swarm_pids(str(out)) == []
+
+
+def _progress_text(out: Path) -> str:
+    """The world starts stepping once every agent is there; the world's log says so."""
+    return (out / "logs" / "world.log").read_text(errors="replace") if (out / "logs" / "world.log").exists() else ""
+
+
+async def test_realtime_mode_ticks_on_the_wall_clock(tmp_path: Path) -> None:
+    sc = scn.load(None, ["mission.duration_s=6"])  # 20 steps of 0.3 s
+    t0 = time.monotonic()
+    async with open_swarm(sc, tmp_path, "realtime") as live:
+        await live.wait_finished(60)
+        summary = live.summary()
+    assert summary["mode"] == "realtime" and summary["steps"] == 20
+    assert 5.5 <= summary["wall_time_s"] <= 8.0
+    assert time.monotonic() - t0 >= 6.0
+    rt = summary["runtime"]
+    assert rt["radio_latency_p50_ms"] is not None and 0 < rt["radio_latency_p50_ms"] < 50
+    assert rt["radio_latency_p99_ms"] >= rt["radio_latency_p50_ms"]
