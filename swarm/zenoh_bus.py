@@ -30,16 +30,18 @@ def make_config(
     listen: Sequence[str] = (),
     config_file: str | None = None,
 ) -> zenoh.Config:
-    """A Zenoh config: a json5 file if given, then our explicit settings over it."""
+    """A Zenoh config. With ``config_file`` its settings stand (its ``mode`` too)
+    and only explicit ``connect`` / ``listen`` go over it; without one: ``mode``,
+    multicast scouting off, and the endpoints given."""
     conf = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
-    conf.insert_json5("mode", json.dumps(mode))
     if not config_file:
+        conf.insert_json5("mode", json.dumps(mode))
         conf.insert_json5("scouting/multicast/enabled", "false")
     if connect:
         conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
     if listen:
         conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
-    if mode == "router":
+    if mode == "router" and not config_file:
         conf.insert_json5("scouting/delay", "0")
     return conf
 
