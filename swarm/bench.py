@@ -12,7 +12,14 @@ noisy. Keys (later work adds its own):
 - ``transcription_chapter_s``: a direct cell-by-cell transcription of the
   chapter's equations on the chapter's grid;
 - ``mission_realtime_factor``: simulated over wall time of the default
-  mission in process.
+  mission in process;
+- ``zenoh_vs_inproc_wall_ratio``: the default mission's wall time in
+  lockstep over Zenoh (world and agents as processes, swarm start-up
+  excluded) over the in-process driver's, measured back to back;
+- ``startup_s``: from the launcher's start to the world's first step;
+- ``radio_latency_p50_ms`` / ``radio_latency_p99_ms``: radio bundle latency
+  (sender's publish to the receiver's event loop) from the agents' own
+  counters, in realtime mode on a 15 s mission.
 """
 
 from __future__ import annotations
@@ -102,9 +109,34 @@ def bench_mission(sc: scn.Scenario) -> dict[str, float]:
     return {"mission_wall_s": result.wall_time_s, "mission_realtime_factor": sim_s / result.wall_time_s}
 
 
+def bench_zenoh(sc: scn.Scenario, inproc_wall_s: float) -> dict[str, Any]:
+    import asyncio
+    import tempfile
+    from pathlib import Path
+
+    from swarm.runtime.launcher import open_swarm
+
+    async def one(scenario: scn.Scenario, mode: str, out: Path) -> dict[str, Any]:
+        async with open_swarm(scenario, out, mode) as live:
+            await live.wait_finished(600)
+            return live.summary()
+
+    with tempfile.TemporaryDirectory() as tmp:
+        lock = asyncio.run(one(sc, "lockstep", Path(tmp) / "lockstep"))
+        real = asyncio.run(one(scn.load(None, ["mission.duration_s=15"]), "realtime", Path(tmp) / "realtime"))
+    return {
+        "zenoh_lockstep_wall_s": lock["wall_time_s"],
+        "zenoh_vs_inproc_wall_ratio": lock["wall_time_s"] / inproc_wall_s,
+        "startup_s": lock["runtime"]["startup_s"],
+        "radio_latency_p50_ms": real["runtime"]["radio_latency_p50_ms"],
+        "radio_latency_p99_ms": real["runtime"]["radio_latency_p99_ms"],
+    }
+
+
 def run_bench(quick: bool = False) -> dict[str, Any]:
     sc = scn.load(None)
     out: dict[str, Any] = {}
     out.update(bench_map(sc, quick))
     out.update(bench_mission(sc))
+    out.update(bench_zenoh(sc, out["mission_wall_s"]))
     return {k: (round(v, 9) if isinstance(v, float) else v) for k, v in out.items()}

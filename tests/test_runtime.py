@@ -47,6 +47,7 @@ async def test_zenoh_lockstep_gives_the_inproc_bits(seed: int, tmp_path: Path) -
         assert mine["agents"] == theirs["agents"], f"step {mine['step']} differs"
         assert mine == theirs
     assert summary["bad_input"] == {}
+    assert set(summary["runtime"]["agent_busy_s"]) == {"uav-1", "uav-2"}  # every final map arrived
 
 
 async def test_a_sigkilled_agent_is_noticed_and_the_mission_goes_on(tmp_path: Path) -> None:

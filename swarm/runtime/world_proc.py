@@ -188,9 +188,13 @@ class WorldProcess:
         self.bus.put(keys.progress(self.run), wire.encode_progress(body))
 
     async def _collect_finals(self) -> None:
+        """Wait for the final message of every UAV still in the world. Its
+        liveliness token may vanish before its final message arrives, so
+        only the timeout ends the wait for one that never sends it."""
+
         def ready() -> bool:
             self._pump(self.side.step)
-            return all(u in self.finals or u in self.members.dead for u in self._alive_uavs())
+            return all(u in self.finals for u in self._alive_uavs())
 
         try:
             await wait_for(self.notify, ready, FINAL_TIMEOUT_S, lambda: "the agents' final maps")
