@@ -223,12 +223,27 @@ def _dfinal(m: dict[str, Any]) -> FinalMessage:
     stats = m.get("st", {})
     if not isinstance(stats, dict):
         raise WireError("schema", "stats: expected a map")
-    counts = {str(k): int(v) for k, v in bad.items()}
+    counts = {_str(k, "bad-input kind"): _int(v, "bad-input count") for k, v in bad.items()}
     return FinalMessage(_str(m["u"], "uav"), _int(m["s"], "step"), q, counts, {str(k): _num(v, "stat") for k, v in stats.items()})
 
 
 def _dprogress(m: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in m.items() if k not in ("v", "k")}
+    modes = m["modes"]
+    if not isinstance(modes, dict):
+        raise WireError("schema", "modes: expected a map")
+    for flag in ("all_found", "search_done"):
+        if not isinstance(m[flag], bool):
+            raise WireError("schema", f"{flag}: expected a bool")
+    return {
+        "step": _int(m["step"], "step"),
+        "t_s": _num(m["t_s"], "t_s"),
+        "found": [_str(x, "found") for x in _list(m["found"], "found")],
+        "targets": _int(m["targets"], "targets"),
+        "alive": [_str(x, "alive") for x in _list(m["alive"], "alive")],
+        "modes": {_str(k, "uav"): _str(v, "mode") for k, v in modes.items()},
+        "all_found": m["all_found"],
+        "search_done": m["search_done"],
+    }
 
 
 DECODERS: dict[str, Callable[[dict[str, Any]], Any]] = {
@@ -252,13 +267,13 @@ def decode(kind: str, payload: bytes) -> Any:
         raise WireError("undecodable", type(e).__name__) from None
     if not isinstance(m, dict):
         raise WireError("undecodable", "not a map")
-    if m.get("v") != VERSION:
+    if type(m.get("v")) is not int or m["v"] != VERSION:
         raise WireError("version", f"version {m.get('v')!r}, expected {VERSION}")
     if m.get("k") != kind:
         raise WireError("schema", f"kind {m.get('k')!r}, expected {kind!r}")
     try:
         return DECODERS[kind](m)
-    except (KeyError, TypeError, IndexError, ValueError) as e:
+    except (KeyError, TypeError, IndexError, ValueError, OverflowError) as e:
         if isinstance(e, WireError):
             raise
         raise WireError("schema", f"{type(e).__name__}: {e}") from None

@@ -31,6 +31,7 @@ from swarm import keys, wire
 from swarm import scenario as scn
 from swarm.bus import Overflow
 from swarm.outputs import SUMMARY, write_text_atomic
+from swarm.runtime.common import BadInput
 from swarm.zenoh_bus import ZenohBus, make_config
 
 log = logging.getLogger(__name__)
@@ -67,13 +68,14 @@ class LiveSwarm:
         self.progress: dict[str, Any] = {}
         self.procs: dict[str, asyncio.subprocess.Process] = {}
         self.killed: set[str] = set()
+        self.bad = BadInput()
 
     def log_path(self, name: str) -> Path:
         return self.out / "logs" / f"{name}.log"
 
     async def spawn(self, name: str, args: list[str]) -> None:
         self.log_path(name).parent.mkdir(parents=True, exist_ok=True)
-        with open(self.log_path(name), "ab") as logfile:
+        with open(self.log_path(name), "wb") as logfile:
             self.procs[name] = await asyncio.create_subprocess_exec(
                 sys.executable, "-m", "swarm.cli", *args,
                 stdin=asyncio.subprocess.DEVNULL, stdout=logfile, stderr=asyncio.subprocess.STDOUT,
@@ -82,10 +84,9 @@ class LiveSwarm:
 
     def _pump(self) -> None:
         for s in self.progress_sub.drain():
-            try:
-                self.progress = wire.decode("progress", s.payload)
-            except wire.WireError as e:
-                log.warning("bad progress message: %s", e)
+            msg = self.bad.decode("progress", s)
+            if isinstance(msg, dict):
+                self.progress = msg
 
     def failures(self) -> list[ProcessFailed]:
         """Processes that ended with an error (an agent killed by a signal is a

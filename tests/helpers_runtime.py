@@ -1,0 +1,127 @@
+"""Helpers for the tests that run real swarms: reading a run folder, and
+sending bad input onto a run's keys while counting who must see it."""
+
+from __future__ import annotations
+
+import json
+import re
+from collections import Counter
+from pathlib import Path
+from typing import Any, Callable
+
+import msgpack
+import numpy as np
+
+from agents.records import Command, Gimbal, ObsRecord, Pose, RadioBundle
+from swarm import keys, wire
+from swarm.bus import Bus
+from swarm.recorder import AgentReport
+
+DROPPED_RE = re.compile(r"dropped a bad (\w+) message \((\w+)\)")
+NOT_COMPARED = ("wall_time_s", "runtime", "bad_input")
+
+
+# ------------------------------------------------------------ run folders
+def timeline(folder: Path) -> list[dict[str, Any]]:
+    return [json.loads(line) for line in (folder / "timeline.jsonl").read_text().splitlines()]
+
+
+def summary(folder: Path) -> dict[str, Any]:
+    return json.loads((folder / "summary.json").read_text())
+
+
+def comparable(s: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in s.items() if k not in NOT_COMPARED}
+
+
+def logs(folder: Path) -> dict[str, str]:
+    """Each process's log text, by process name (world, uav-1, ...)."""
+    return {p.stem: p.read_text(errors="replace") for p in sorted((folder / "logs").glob("*.log"))}
+
+
+def dropped_warnings(log_text: str) -> Counter[str]:
+    """How many times the log says "dropped a bad <kind> message (<cause>)", per "kind/cause"."""
+    return Counter(f"{kind}/{cause}" for kind, cause in DROPPED_RE.findall(log_text))
+
+
+# ------------------------------------------------------------ messages
+def mutate(payload: bytes, change: Callable[[dict[str, Any]], Any]) -> bytes:
+    """Unpack a valid message, change its msgpack map in place, pack it again."""
+    m = msgpack.unpackb(payload, raw=False)
+    change(m)
+    return msgpack.packb(m, use_bin_type=True)
+
+
+def radio_bundle(sender: str, step: int) -> RadioBundle:
+    """A plausible bundle: it would change its receiver's map if it were accepted."""
+    rec = ObsRecord(sender, step, step, Pose(900.0, 800.0, 120.0, 0.3), Gimbal(0.0, 0.4), np.array([[905.0, 812.0], [1.0, 2.0]]))
+    return RadioBundle(sender, step, Pose(900.0, 800.0, 120.0, 0.3), "global_search", (rec,))
+
+
+def cmd_message(uav: str, step: int) -> wire.CmdMessage:
+    report = AgentReport(uav, step, "global_search", (("t1", 905.0, 812.0, 3.0),), "0" * 64, 0.5)
+    return wire.CmdMessage(Command(uav, step, 1.0, 0.2, 0.3), report)
+
+
+def final_message(uav: str, step: int) -> wire.FinalMessage:
+    return wire.FinalMessage(uav, step, np.full((4, 4), 0.5), {"obs/stale": 1000}, {"radio_latency_n": 1.0})
+
+
+# ------------------------------------------------------------ injection
+def receivers(kind: str, agents: list[str], name: str | None) -> list[str]:
+    """Which processes subscribe to a key of ``kind`` (``name``: the key's last segment)."""
+    if kind == "obs":
+        return [name] if name in agents else []
+    if kind == "radio":
+        return list(agents)  # every agent subscribes to radio/*, its own key included
+    if kind in ("cmd", "final"):
+        return ["world"]
+    if kind == "ctl":
+        return ["world", *agents]
+    raise ValueError(kind)
+
+
+class Injector:
+    """Puts bad messages on a run's keys, after checking locally that each one is
+    bad for the reason it is meant to be, and counts per receiving process the
+    "kind/cause" it must count."""
+
+    KEY = {"obs": keys.obs, "cmd": keys.cmd, "radio": keys.radio, "final": keys.final}
+    CLAIMED: dict[str, Callable[[Any], str]] = {
+        "obs": lambda m: m.uav,
+        "cmd": lambda m: m.command.uav,
+        "radio": lambda m: m[0].sender,
+        "final": lambda m: m.uav,
+    }
+
+    def __init__(self, bus: Bus, run_id: str, agents: list[str]) -> None:
+        self.bus, self.run, self.agents = bus, run_id, agents
+        self.expected: dict[str, Counter[str]] = {p: Counter() for p in ["world", *agents]}
+        self.sent = 0
+
+    def send(self, kind: str, name: str | None, payload: bytes, cause: str) -> None:
+        key = keys.ctl(self.run) if kind == "ctl" else self.KEY[kind](self.run, name)
+        self._check(kind, key, payload, cause)
+        self.bus.put(key, payload)
+        self.sent += 1
+        for p in receivers(kind, self.agents, name):
+            self.expected[p][f"{kind}/{cause}"] += 1
+
+    @classmethod
+    def _check(cls, kind: str, key: str, payload: bytes, cause: str) -> None:
+        if cause == "spoofed":
+            msg = wire.decode(kind, payload)  # valid: only the name it claims is wrong
+            assert cls.CLAIMED[kind](msg) != keys.last_segment(key), key
+            return
+        try:
+            wire.decode(kind, payload)
+        except wire.WireError as e:
+            assert e.cause == cause, (key, cause, e)
+        else:
+            raise AssertionError(f"the {cause} message for {key} decodes")
+
+    def total(self) -> Counter[str]:
+        out: Counter[str] = Counter()
+        for c in self.expected.values():
+            out.update(c)
+        return out

@@ -1,0 +1,380 @@
+"""The wire codec: every kind survives the trip bit for bit, and every kind of
+garbage is refused with the right :class:`~swarm.wire.WireError` cause."""
+
+from __future__ import annotations
+
+import math
+import struct
+import time
+from typing import Any, Callable
+
+import msgpack
+import numpy as np
+import pytest
+
+from agents.records import Command, Gimbal, ObsRecord, Pose, RadioBundle
+from swarm import wire
+from swarm.recorder import AgentReport
+
+RNG = np.random.default_rng(20240613)
+AWKWARD = [0.1 + 0.2, 1e-300, -0.0, 5e-324, -1.7976931348623157e308, 1 / 3, *RNG.normal(0, 1e3, 8).tolist()]
+NAN, INF = float("nan"), float("inf")
+
+
+def bits(x: float) -> bytes:
+    """A float's float64 bytes: -0.0 and 0.0 differ here, unlike under ==."""
+    return struct.pack("<d", x)
+
+
+def same_floats(a: Any, b: Any) -> bool:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def awkward(i: int) -> float:
+    return AWKWARD[i % len(AWKWARD)]
+
+
+def pose(i: int = 0) -> Pose:
+    return Pose(awkward(i), awkward(i + 1), awkward(i + 2), awkward(i + 3))
+
+
+def gimbal(i: int = 0) -> Gimbal:
+    return Gimbal(awkward(i + 4), awkward(i + 5))
+
+
+def detections(n: int) -> np.ndarray:
+    if n == 0:
+        return np.zeros((0, 2))
+    return np.array([[0.1 + 0.2, -0.0], [1e-300, RNG.normal()], [RNG.uniform(-1e6, 1e6), 5e-324]][:n])
+
+
+def obs_msg(n_det: int = 3) -> wire.ObsMessage:
+    return wire.ObsMessage("uav-1", 7, pose(0), gimbal(0), detections(n_det), ("uav-1", "uav-2"))
+
+
+def cmd_msg() -> wire.CmdMessage:
+    tracks = (("t1", 0.1 + 0.2, -0.0, 1e-300), ("t9", awkward(7), awkward(8), awkward(9)))
+    report = AgentReport("uav-2", 11, "target_tracking", tracks, "ab" * 32, 0.1 + 0.2)
+    return wire.CmdMessage(Command("uav-2", 11, 0.1 + 0.2, -0.0, 1e-300), report)
+
+
+def record(origin: str, seq: int, n_det: int) -> ObsRecord:
+    return ObsRecord(origin, seq, seq + 3, pose(seq), gimbal(seq), detections(n_det))
+
+
+def radio_bundle() -> RadioBundle:
+    return RadioBundle("uav-1", 12, pose(3), "global_search", (record("uav-1", 0, 0), record("uav-2", 1, 3)))
+
+
+def final_msg() -> wire.FinalMessage:
+    q = RNG.uniform(0, 1, (7, 5))
+    q[0, 0], q[0, 1], q[0, 2] = 0.1 + 0.2, 1e-300, -0.0
+    return wire.FinalMessage("uav-2", 80, q, {"radio/undecodable": 3, "obs/stale": 1}, {"radio_latency_n": 79.0, "p": 0.1 + 0.2})
+
+
+# ------------------------------------------------------------ round trips
+def assert_pose(a: Pose, b: Pose) -> None:
+    assert type(a) is Pose
+    assert [bits(v) for v in (a.x_m, a.y_m, a.h_m, a.heading_rad)] == [bits(v) for v in (b.x_m, b.y_m, b.h_m, b.heading_rad)]
+
+
+def assert_gimbal(a: Gimbal, b: Gimbal) -> None:
+    assert type(a) is Gimbal
+    assert [bits(a.pan_rad), bits(a.tilt_rad)] == [bits(b.pan_rad), bits(b.tilt_rad)]
+
+
+def assert_detections(a: np.ndarray, b: np.ndarray) -> None:
+    assert isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == b.shape
+    assert np.array_equal(a, b)
+    assert same_floats(a, b)
+
+
+@pytest.mark.parametrize("n_det", [0, 3])
+def test_obs_round_trip(n_det: int) -> None:
+    m = obs_msg(n_det)
+    got = wire.decode("obs", wire.encode_obs(m))
+    assert isinstance(got, wire.ObsMessage)
+    assert (got.uav, got.step, got.live) == (m.uav, m.step, m.live)
+    assert_pose(got.pose, m.pose)
+    assert_gimbal(got.gimbal, m.gimbal)
+    assert_detections(got.detections, m.detections)
+    assert got.detections.shape == (n_det, 2)
+
+
+def test_cmd_round_trip() -> None:
+    m = cmd_msg()
+    got = wire.decode("cmd", wire.encode_cmd(m))
+    assert got == m
+    c, g = m.command, got.command
+    assert [bits(v) for v in (g.heading_rad, g.pan_rad, g.tilt_rad)] == [bits(v) for v in (c.heading_rad, c.pan_rad, c.tilt_rad)]
+    for mine, theirs in zip(got.report.tracks, m.report.tracks, strict=True):
+        assert mine[0] == theirs[0] and [bits(v) for v in mine[1:]] == [bits(v) for v in theirs[1:]]
+    assert bits(got.report.map_entropy_bits) == bits(m.report.map_entropy_bits)
+
+
+def test_radio_round_trip() -> None:
+    b = radio_bundle()
+    got, sent = wire.decode("radio", wire.encode_radio(b, 1700000000.123456))
+    assert bits(sent) == bits(1700000000.123456)
+    assert isinstance(got, RadioBundle)
+    assert (got.sender, got.step, got.mode) == (b.sender, b.step, b.mode)
+    assert_pose(got.pose, b.pose)
+    assert len(got.records) == len(b.records) == 2
+    for mine, theirs in zip(got.records, b.records, strict=True):
+        assert isinstance(mine, ObsRecord)
+        assert (mine.origin, mine.seq, mine.step) == (theirs.origin, theirs.seq, theirs.step)
+        assert_pose(mine.pose, theirs.pose)
+        assert_gimbal(mine.gimbal, theirs.gimbal)
+        assert_detections(mine.detections, theirs.detections)
+    assert [r.detections.shape for r in got.records] == [(0, 2), (3, 2)]
+
+
+def test_radio_without_a_sent_time_decodes_as_zero() -> None:
+    m = msgpack.unpackb(wire.encode_radio(radio_bundle(), 5.0))
+    del m["w"]
+    _, sent = wire.decode("radio", msgpack.packb(m))
+    assert sent == 0.0
+
+
+def test_ctl_round_trip() -> None:
+    m = wire.CtlMessage("stop", 80, "done")
+    assert wire.decode("ctl", wire.encode_ctl(m)) == m
+
+
+def test_final_round_trip() -> None:
+    m = final_msg()
+    got = wire.decode("final", wire.encode_final(m))
+    assert (got.uav, got.step, got.bad_input) == (m.uav, m.step, m.bad_input)
+    assert got.q.dtype == np.float64 and got.q.shape == m.q.shape
+    assert got.q.tobytes() == m.q.tobytes()
+    assert got.stats == m.stats and bits(got.stats["p"]) == bits(0.1 + 0.2)
+    got.q[0, 0] = 42.0  # a writable copy, not a view on the message bytes
+
+
+def test_a_10_mb_final_map_is_not_oversize() -> None:
+    """The final map may be larger than the other kinds' 1 MiB limit."""
+    m = wire.FinalMessage("uav-1", 3, RNG.uniform(0, 1, (1000, 1250)), {}, {})
+    payload = wire.encode_final(m)
+    assert len(payload) > 10_000_000
+    assert wire.decode("final", payload).q.tobytes() == m.q.tobytes()
+
+
+PROGRESS_BODY = {"step": 5, "t_s": 0.1 + 0.2, "found": ["t1"], "targets": 3, "alive": ["uav-1", "uav-2"],
+                 "modes": {"uav-1": "global_search"}, "all_found": False, "search_done": True}
+
+
+def test_progress_round_trip() -> None:
+    body = PROGRESS_BODY
+    got = wire.decode("progress", wire.encode_progress(body))
+    assert got == body and bits(got["t_s"]) == bits(0.1 + 0.2)
+
+
+# ------------------------------------------------------------ bad input
+def mutate(payload: bytes, change: Callable[[dict[str, Any]], Any]) -> bytes:
+    """Unpack a valid message, change its map in place, pack it again."""
+    m = msgpack.unpackb(payload, raw=False)
+    change(m)
+    return msgpack.packb(m, use_bin_type=True)
+
+
+def setitem(path: tuple[Any, ...], value: Any) -> Callable[[dict[str, Any]], None]:
+    def change(m: dict[str, Any]) -> None:
+        for p in path[:-1]:
+            m = m[p]
+        m[path[-1]] = value
+
+    return change
+
+
+def delitem(*path: Any) -> Callable[[dict[str, Any]], None]:
+    def change(m: dict[str, Any]) -> None:
+        for p in path[:-1]:
+            m = m[p]
+        del m[path[-1]]
+
+    return change
+
+
+OBS = wire.encode_obs(obs_msg(3))
+CMD = wire.encode_cmd(cmd_msg())
+RADIO = wire.encode_radio(radio_bundle(), 1.5)
+CTL = wire.encode_ctl(wire.CtlMessage("stop", 3, "why not"))
+FINAL = wire.encode_final(final_msg())
+VALID = {"obs": OBS, "cmd": CMD, "radio": RADIO, "ctl": CTL, "final": FINAL, "progress": wire.encode_progress(PROGRESS_BODY)}
+RANDOM = [np.random.default_rng(seed).bytes(n) for seed, n in [(1, 1), (2, 17), (3, 300), (4, 4096)]]
+
+CASES: list[tuple[str, str, bytes, str]] = [
+    # (name, kind, payload, cause)
+    *[(f"random-{i}-{kind}", kind, b, "undecodable") for i, b in enumerate(RANDOM) for kind in ("obs", "radio", "final")],
+    *[(f"empty-{kind}", kind, b"", "undecodable") for kind in VALID],
+    ("truncated", "radio", RADIO[:-5], "undecodable"),
+    ("trailing-bytes", "cmd", CMD + b"\x00", "undecodable"),
+    ("list-not-map", "obs", msgpack.packb([1, "obs", 2.0]), "undecodable"),
+    ("int-not-map", "ctl", msgpack.packb(1), "undecodable"),
+    ("int-map-keys", "ctl", msgpack.packb({1: 1, 2: "ctl"}), "undecodable"),
+    *[(f"version-2-{kind}", kind, mutate(p, setitem(("v",), 2)), "version") for kind, p in VALID.items()],
+    ("version-missing", "cmd", mutate(CMD, delitem("v")), "version"),
+    ("version-string", "radio", mutate(RADIO, setitem(("v",), "1")), "version"),
+    ("obs-on-radio-key", "radio", OBS, "schema"),
+    ("radio-on-obs-key", "obs", RADIO, "schema"),
+    ("cmd-on-final-key", "final", CMD, "schema"),
+    ("final-on-ctl-key", "ctl", FINAL, "schema"),
+    ("kind-missing", "obs", mutate(OBS, delitem("k")), "schema"),
+    *[(f"missing-{f}-obs", "obs", mutate(OBS, delitem(f)), "schema") for f in ("u", "s", "p", "g", "d", "l")],
+    *[(f"missing-{f}-cmd", "cmd", mutate(CMD, delitem(f)), "schema") for f in ("u", "s", "c", "r")],
+    *[(f"missing-report-{f}-cmd", "cmd", mutate(CMD, delitem("r", f)), "schema") for f in ("m", "t", "h", "e")],
+    *[(f"missing-{f}-radio", "radio", mutate(RADIO, delitem(f)), "schema") for f in ("u", "s", "p", "m", "r")],
+    *[(f"missing-record-{f}-radio", "radio", mutate(RADIO, delitem("r", 1, f)), "schema")
+      for f in ("o", "q", "s", "p", "g", "d")],
+    *[(f"missing-{f}-ctl", "ctl", mutate(CTL, delitem(f)), "schema") for f in ("o", "s")],
+    *[(f"missing-{f}-final", "final", mutate(FINAL, delitem(f)), "schema") for f in ("u", "s", "shape", "q")],
+    ("string-in-pose", "obs", mutate(OBS, setitem(("p", 1), "1.0")), "schema"),
+    ("string-in-command", "cmd", mutate(CMD, setitem(("c", 0), "north")), "schema"),
+    ("string-in-entropy", "cmd", mutate(CMD, setitem(("r", "e"), "0.5")), "schema"),
+    ("string-as-step", "radio", mutate(RADIO, setitem(("s",), "12")), "schema"),
+    ("bytes-in-detection", "obs", mutate(OBS, setitem(("d", 0, 1), b"\x00" * 8)), "schema"),
+    ("none-in-gimbal", "obs", mutate(OBS, setitem(("g", 0), None)), "schema"),
+    ("bool-in-pose", "radio", mutate(RADIO, setitem(("p", 0), True)), "schema"),
+    ("bool-in-detection", "obs", mutate(OBS, setitem(("d", 2, 0), False)), "schema"),
+    ("bool-in-track", "cmd", mutate(CMD, setitem(("r", "t", 0, 2), True)), "schema"),
+    ("bool-as-step", "ctl", mutate(CTL, setitem(("s",), True)), "schema"),
+    ("negative-step", "obs", mutate(OBS, setitem(("s",), -1)), "schema"),
+    ("float-as-seq", "radio", mutate(RADIO, setitem(("r", 0, "q"), 1.0)), "schema"),
+    ("pose-of-3", "obs", mutate(OBS, setitem(("p",), [1.0, 2.0, 3.0])), "schema"),
+    ("pose-of-5", "radio", mutate(RADIO, setitem(("p",), [1.0, 2.0, 3.0, 4.0, 5.0])), "schema"),
+    ("pose-as-map", "obs", mutate(OBS, setitem(("p",), {"x": 1.0})), "schema"),
+    ("detection-of-3", "obs", mutate(OBS, setitem(("d", 1), [1.0, 2.0, 3.0])), "schema"),
+    ("detection-of-1", "radio", mutate(RADIO, setitem(("r", 1, "d", 0), [1.0])), "schema"),
+    ("detections-flat", "obs", mutate(OBS, setitem(("d",), [1.0, 2.0])), "schema"),
+    ("too-many-detections", "obs", mutate(OBS, setitem(("d",), [[1.0, 2.0]] * (wire.MAX_ITEMS + 1))), "schema"),
+    ("track-of-3", "cmd", mutate(CMD, setitem(("r", "t", 1), ["t9", 1.0, 2.0])), "schema"),
+    ("track-id-not-str", "cmd", mutate(CMD, setitem(("r", "t", 0, 0), 7)), "schema"),
+    ("report-not-map", "cmd", mutate(CMD, setitem(("r",), [1, 2])), "schema"),
+    ("record-not-map", "radio", mutate(RADIO, setitem(("r", 0), [1, 2])), "schema"),
+    ("empty-uav-name", "obs", mutate(OBS, setitem(("u",), "")), "schema"),
+    ("long-uav-name", "cmd", mutate(CMD, setitem(("u",), "u" * 129)), "schema"),
+    ("live-not-list", "obs", mutate(OBS, setitem(("l",), "uav-1")), "schema"),
+    ("final-wrong-byte-count", "final", mutate(FINAL, setitem(("shape",), [7, 6])), "schema"),
+    ("final-truncated-map", "final", mutate(FINAL, lambda m: m.update(q=m["q"][:-8])), "schema"),
+    ("final-map-as-list", "final", mutate(FINAL, setitem(("q",), [0.5] * 35)), "schema"),
+    ("final-shape-of-3", "final", mutate(FINAL, setitem(("shape",), [7, 5, 1])), "schema"),
+    ("final-zero-shape", "final", mutate(FINAL, setitem(("shape",), [0, 5])), "schema"),
+    ("final-bad-counts-map", "final", mutate(FINAL, setitem(("bad",), [1, 2])), "schema"),
+    ("final-bad-count-value", "final", mutate(FINAL, setitem(("bad", "obs/stale"), "many")), "schema"),
+    ("final-stat-string", "final", mutate(FINAL, setitem(("st", "p"), "fast")), "schema"),
+    ("final-nan-in-map", "final",
+     mutate(FINAL, lambda m: m.update(q=np.full((7, 5), np.nan).astype("<f8").tobytes())), "nonfinite"),
+    ("final-nan-stat", "final", mutate(FINAL, setitem(("st", "p"), NAN)), "nonfinite"),
+    ("radio-nan-sent-time", "radio", mutate(RADIO, setitem(("w",), NAN)), "nonfinite"),
+]
+for name, x in [("nan", NAN), ("+inf", INF), ("-inf", -INF)]:
+    CASES += [
+        (f"{name}-in-obs-pose", "obs", mutate(OBS, setitem(("p", 2), x)), "nonfinite"),
+        (f"{name}-in-radio-pose", "radio", mutate(RADIO, setitem(("p", 3), x)), "nonfinite"),
+        (f"{name}-in-record-pose", "radio", mutate(RADIO, setitem(("r", 0, "p", 0), x)), "nonfinite"),
+        (f"{name}-in-obs-gimbal", "obs", mutate(OBS, setitem(("g", 1), x)), "nonfinite"),
+        (f"{name}-in-obs-detection", "obs", mutate(OBS, setitem(("d", 1, 0), x)), "nonfinite"),
+        (f"{name}-in-record-detection", "radio", mutate(RADIO, setitem(("r", 1, "d", 2, 1), x)), "nonfinite"),
+        (f"{name}-in-track", "cmd", mutate(CMD, setitem(("r", "t", 1, 3), x)), "nonfinite"),
+        (f"{name}-in-command", "cmd", mutate(CMD, setitem(("c", 1), x)), "nonfinite"),
+        (f"{name}-in-entropy", "cmd", mutate(CMD, setitem(("r", "e"), x)), "nonfinite"),
+        (f"{name}-in-final-map", "final",
+         mutate(FINAL, lambda m, x=x: m.update(q=m["q"][:8] + struct.pack("<d", x) + m["q"][16:])), "nonfinite"),
+    ]
+
+
+@pytest.mark.parametrize("name,kind,payload,cause", CASES, ids=[c[0] for c in CASES])
+def test_bad_input_is_refused_with_its_cause(name: str, kind: str, payload: bytes, cause: str) -> None:
+    with pytest.raises(wire.WireError) as err:
+        wire.decode(kind, payload)
+    assert err.value.cause == cause, err.value.detail
+    assert isinstance(err.value, ValueError) and str(err.value).startswith(f"{cause}: ")
+
+
+def test_the_table_covers_every_cause_and_kind() -> None:
+    assert {c[3] for c in CASES} == {"undecodable", "version", "schema", "nonfinite"}  # "oversize": below
+    assert {c[1] for c in CASES} == set(VALID)
+
+
+def test_the_mutations_start_from_valid_messages() -> None:
+    """The table's messages are bad because of the one change each makes."""
+    for kind, payload in VALID.items():
+        wire.decode(kind, payload)
+        wire.decode(kind, mutate(payload, lambda m: None))
+
+
+def padded(kind: str, size: int) -> bytes:
+    """A valid message of ``kind`` grown to exactly ``size`` bytes by an extra field
+    the decoder ignores."""
+    base, n = VALID[kind], size - len(VALID[kind])
+    while len(payload := mutate(base, setitem(("pad",), b"\x00" * n))) != size:
+        n -= len(payload) - size
+    return payload
+
+
+@pytest.mark.parametrize("kind", ["obs", "cmd", "radio", "ctl", "progress"])
+def test_a_10_mb_payload_is_oversize_without_being_unpacked(kind: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    payload = padded(kind, 10 * 1024 * 1024)
+    calls: list[int] = []
+    real_unpackb = msgpack.unpackb
+    monkeypatch.setattr(wire.msgpack, "unpackb", lambda *a, **kw: calls.append(1) or real_unpackb(*a, **kw))
+    t0 = time.perf_counter()
+    with pytest.raises(wire.WireError) as err:
+        wire.decode(kind, payload)
+    elapsed = time.perf_counter() - t0
+    assert err.value.cause == "oversize"
+    assert calls == []
+    assert elapsed < 0.1  # a length check, not a parse (generous: it takes microseconds)
+
+
+@pytest.mark.parametrize("kind,limit", [("radio", wire.MAX_BYTES), ("final", wire.MAX_FINAL_BYTES)])
+def test_the_size_limit_is_inclusive(kind: str, limit: int) -> None:
+    at_limit = padded(kind, limit)
+    assert len(at_limit) == limit
+    wire.decode(kind, at_limit)
+    over = padded(kind, limit + 1)
+    with pytest.raises(wire.WireError) as err:
+        wire.decode(kind, over)
+    assert err.value.cause == "oversize"
+
+
+def test_random_bytes_never_escape_as_another_exception() -> None:
+    """Whatever the bytes, decode returns a value or raises WireError."""
+    rng = np.random.default_rng(7)
+    causes: set[str] = set()
+    for i in range(3000):
+        kind = list(VALID)[i % len(VALID)]
+        payload = rng.bytes(int(rng.integers(0, 64)))
+        try:
+            wire.decode(kind, payload)
+        except wire.WireError as e:
+            causes.add(e.cause)
+    assert "undecodable" in causes
+
+
+def test_flipped_bytes_of_valid_messages_never_escape_as_another_exception() -> None:
+    rng = np.random.default_rng(8)
+    for kind, payload in VALID.items():
+        for _ in range(400):
+            b = bytearray(payload)
+            for pos in rng.integers(0, len(b), int(rng.integers(1, 4))):
+                b[pos] = int(rng.integers(0, 256))
+            try:
+                wire.decode(kind, bytes(b))
+            except wire.WireError:
+                pass
+
+
+def test_an_infinite_bad_input_count_in_a_final_is_schema() -> None:
+    with pytest.raises(wire.WireError) as err:
+        wire.decode("final", mutate(FINAL, setitem(("bad", "obs/stale"), INF)))
+    assert err.value.cause == "schema"
+
+
+def test_the_finite_check_is_on_values_not_on_their_spelling() -> None:
+    """Huge but finite values are fine; only NaN and infinities are nonfinite."""
+    p = Pose(1.7976931348623157e308, -1.7976931348623157e308, 5e-324, -0.0)
+    got = wire.decode("obs", wire.encode_obs(wire.ObsMessage("u", 0, p, Gimbal(0.0, 0.0), np.zeros((0, 2)), ())))
+    assert_pose(got.pose, p)
+    assert math.isfinite(got.pose.x_m)
