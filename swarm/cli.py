@@ -5,7 +5,7 @@
     swarm scenario            print the built-in default scenario (commented TOML)
     swarm bench               print the benchmark figures as one JSON object
     swarm router [--listen ENDPOINT]
-    swarm world SCENARIO --connect ENDPOINT [--run-id ID] [--out DIR]
+    swarm world SCENARIO (--connect ENDPOINT | --listen ENDPOINT) [--run-id ID] [--out DIR]
     swarm agent --id UAV SCENARIO --connect ENDPOINT [--run-id ID]
 
 Exit status: 0 done, 1 the run failed, 2 bad input (scenario or arguments),
@@ -64,6 +64,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_scenario_args(world, required=True)
     _add_zenoh_args(world)
     world.add_argument("--out", help="run folder (default: runs/<time>-<name>-s<seed>)")
+    world.add_argument("--listen", help="be the run's router, listening here (instead of --connect)")
     world.add_argument("--t0", type=float, default=0.0, help=argparse.SUPPRESS)
     agent = sub.add_parser("agent", help="run one UAV agent process")
     _add_scenario_args(agent, required=True)

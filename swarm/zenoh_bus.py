@@ -29,6 +29,7 @@ def make_config(
     connect: Sequence[str] = (),
     listen: Sequence[str] = (),
     config_file: str | None = None,
+    connect_timeout_ms: int | None = None,
 ) -> zenoh.Config:
     """A Zenoh config. With ``config_file`` its settings stand (its ``mode`` too)
     and only explicit ``connect`` / ``listen`` go over it; without one: ``mode``,
@@ -39,6 +40,9 @@ def make_config(
         conf.insert_json5("scouting/multicast/enabled", "false")
     if connect:
         conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    if connect_timeout_ms is not None:  # keep trying, every 50-200 ms, a router that is still starting
+        conf.insert_json5("connect/timeout_ms", str(int(connect_timeout_ms)))
+        conf.insert_json5("connect/retry", "{period_init_ms: 50, period_max_ms: 200, period_increase_factor: 1.5}")
     if listen:
         conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
     if mode == "router" and not config_file:
@@ -68,6 +72,13 @@ class ZenohBus(Bus):
     @classmethod
     def open(cls, config: zenoh.Config) -> "ZenohBus":
         return cls(zenoh.open(config), asyncio.get_running_loop())
+
+    @classmethod
+    async def open_async(cls, config: zenoh.Config) -> "ZenohBus":
+        """Open in a worker thread, so that a session that waits for its router
+        does not block the event loop (signals are still handled)."""
+        loop = asyncio.get_running_loop()
+        return cls(await asyncio.to_thread(zenoh.open, config), loop)
 
     def put(self, key: str, payload: bytes) -> None:
         pub = self._publishers.get(key)

@@ -1,12 +1,12 @@
-"""The launcher: one router, the world process and one process per UAV.
+"""The launcher: the world process (the run's router) and one process per UAV.
 
-:func:`open_swarm` is an async context manager: it opens a Zenoh router in
-this process on a free loopback port (multicast scouting off), declares the
-launcher's liveliness token (children started by it stop when it is gone),
-writes the resolved scenario into the run folder, and starts the world and
-every agent as fresh interpreters (``python -m swarm.cli world|agent``;
-never a fork of a process that has loaded Zenoh), each logging into
-``logs/<name>.log`` of the run folder. The :class:`LiveSwarm` it yields
+:func:`open_swarm` is an async context manager: it writes the resolved
+scenario into the run folder, starts the world as a Zenoh router listening
+on a free loopback port (multicast scouting off) and every agent as a client
+of it, each a fresh interpreter (``python -m swarm.cli world|agent``; never a
+fork of a process that has loaded Zenoh) logging into ``logs/<name>.log``,
+then connects itself and declares the launcher's liveliness token (children
+started by it stop when it is gone). The :class:`LiveSwarm` it yields
 follows the world's progress messages, can wait for a condition on them,
 kill an agent, or stop the swarm; leaving the context stops whatever is
 still running (a stop message, then SIGTERM, then SIGKILL, within 2 s).
@@ -35,6 +35,7 @@ from swarm.runtime.common import BadInput
 from swarm.zenoh_bus import ZenohBus, make_config
 
 log = logging.getLogger(__name__)
+CONNECT_TIMEOUT_MS = 20_000
 STOP_GRACE_S = 1.5  # after a stop message, then SIGTERM/SIGKILL: all gone within 2 s
 POLL_S = 0.05
 
@@ -58,29 +59,58 @@ def tail(path: Path, lines: int = 15) -> str:
         return "(no log)"
 
 
+def log_path(out: Path, name: str) -> Path:
+    return out / "logs" / f"{name}.log"
+
+
+async def spawn(out: Path, name: str, args: list[str]) -> asyncio.subprocess.Process:
+    """A fresh interpreter running ``swarm <args>``, logging into logs/<name>.log."""
+    path = log_path(out, name)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "wb") as logfile:
+        return await asyncio.create_subprocess_exec(
+            sys.executable, "-m", "swarm.cli", *args,
+            stdin=asyncio.subprocess.DEVNULL, stdout=logfile, stderr=asyncio.subprocess.STDOUT,
+            start_new_session=True,  # Ctrl-C reaches the launcher only; it stops the others
+        )
+
+
+async def reap(procs: dict[str, asyncio.subprocess.Process], grace_s: float) -> None:
+    """Wait up to ``grace_s`` for the processes to end, then SIGTERM, then SIGKILL."""
+    running = [p for p in procs.values() if p.returncode is None]
+    if running and grace_s > 0:
+        await asyncio.wait([asyncio.create_task(p.wait()) for p in running], timeout=grace_s)
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        running = [p for p in procs.values() if p.returncode is None]
+        for p in running:
+            log.warning("ending pid %d with %s", p.pid, sig.name)
+            p.send_signal(sig)
+        if running:
+            await asyncio.wait([asyncio.create_task(p.wait()) for p in running], timeout=0.25)
+
+
 class LiveSwarm:
     """A running swarm, seen from the launcher."""
 
-    def __init__(self, sc: scn.Scenario, out: Path, run_id: str, endpoint: str, bus: ZenohBus) -> None:
+    def __init__(
+        self,
+        sc: scn.Scenario,
+        out: Path,
+        run_id: str,
+        endpoint: str,
+        bus: ZenohBus,
+        procs: dict[str, asyncio.subprocess.Process],
+    ) -> None:
         self.sc, self.out, self.run_id, self.endpoint, self.bus = sc, out, run_id, endpoint, bus
         self.notify = asyncio.Event()
         self.progress_sub = bus.subscribe(keys.progress(run_id), 16, Overflow.DROP_OLDEST, self.notify)
         self.progress: dict[str, Any] = {}
-        self.procs: dict[str, asyncio.subprocess.Process] = {}
+        self.procs = procs
         self.killed: set[str] = set()
         self.bad = BadInput()
 
     def log_path(self, name: str) -> Path:
-        return self.out / "logs" / f"{name}.log"
-
-    async def spawn(self, name: str, args: list[str]) -> None:
-        self.log_path(name).parent.mkdir(parents=True, exist_ok=True)
-        with open(self.log_path(name), "wb") as logfile:
-            self.procs[name] = await asyncio.create_subprocess_exec(
-                sys.executable, "-m", "swarm.cli", *args,
-                stdin=asyncio.subprocess.DEVNULL, stdout=logfile, stderr=asyncio.subprocess.STDOUT,
-                start_new_session=True,  # Ctrl-C reaches the launcher only; it stops the others
-            )
+        return log_path(self.out, name)
 
     def _pump(self) -> None:
         for s in self.progress_sub.drain():
@@ -154,23 +184,14 @@ class LiveSwarm:
         await self._reap(STOP_GRACE_S)
 
     async def _reap(self, grace_s: float) -> None:
-        running = [p for p in self.procs.values() if p.returncode is None]
-        if running:
-            await asyncio.wait([asyncio.create_task(p.wait()) for p in running], timeout=grace_s)
-        for sig in (signal.SIGTERM, signal.SIGKILL):
-            running = [p for p in self.procs.values() if p.returncode is None]
-            for p in running:
-                log.warning("ending pid %d with %s", p.pid, sig.name)
-                p.send_signal(sig)
-            if running:
-                await asyncio.wait([asyncio.create_task(p.wait()) for p in running], timeout=0.25)
+        await reap(self.procs, grace_s)
 
     def summary(self) -> dict[str, Any]:
         return json.loads((self.out / SUMMARY).read_text())
 
 
-def _child_args(kind: str, scenario_path: Path, live: LiveSwarm, mode: str, zenoh_config: str | None) -> list[str]:
-    args = [kind, str(scenario_path), "--connect", live.endpoint, "--run-id", live.run_id, "--mode", mode, "--watch-launcher"]
+def _child_args(kind: str, scenario_path: Path, run_id: str, mode: str, zenoh_config: str | None) -> list[str]:
+    args = [kind, str(scenario_path), "--run-id", run_id, "--mode", mode, "--watch-launcher"]
     if zenoh_config:
         args += ["--zenoh-config", zenoh_config]
     return args
@@ -180,25 +201,33 @@ def _child_args(kind: str, scenario_path: Path, live: LiveSwarm, mode: str, zeno
 async def open_swarm(
     sc: scn.Scenario, out: Path, mode: str = "lockstep", zenoh_config: str | None = None
 ) -> AsyncIterator[LiveSwarm]:
+    """Start a swarm; the world process is the run's Zenoh router (one hop
+    fewer on the lockstep's critical path than a separate router), the agents
+    and the launcher connect to it as clients."""
     t0 = time.time()
     out.mkdir(parents=True, exist_ok=True)
     scenario_path = out / "scenario.toml"
     write_text_atomic(scenario_path, scn.to_toml(sc))
     run_id = f"r{secrets.token_hex(4)}"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    bus = ZenohBus.open(make_config("router", listen=[endpoint]))
-    live = LiveSwarm(sc, out, run_id, endpoint, bus)
-    token = bus.declare_token(keys.alive(run_id, "launcher"))
+    procs: dict[str, asyncio.subprocess.Process] = {}
+    live: LiveSwarm | None = None
     try:
-        world_args = _child_args("world", scenario_path, live, mode, zenoh_config) + ["--out", str(out), "--t0", repr(t0)]
-        await live.spawn("world", world_args)
+        base = _child_args("world", scenario_path, run_id, mode, zenoh_config)
+        procs["world"] = await spawn(out, "world", base + ["--listen", endpoint, "--out", str(out), "--t0", repr(t0)])
         for u in sorted(x.id for x in sc.uavs):
-            await live.spawn(u, _child_args("agent", scenario_path, live, mode, zenoh_config) + ["--id", u])
-        log.info("swarm %s: router %s, %d processes, logs in %s", run_id, endpoint, len(live.procs), out / "logs")
+            args = _child_args("agent", scenario_path, run_id, mode, zenoh_config) + ["--connect", endpoint, "--id", u]
+            procs[u] = await spawn(out, u, args)
+        conf = make_config("client", connect=[endpoint], connect_timeout_ms=CONNECT_TIMEOUT_MS)
+        live = LiveSwarm(sc, out, run_id, endpoint, await ZenohBus.open_async(conf), procs)
+        token = live.bus.declare_token(keys.alive(run_id, "launcher"))
+        log.info("swarm %s: world at %s, %d processes, logs in %s", run_id, endpoint, len(procs), out / "logs")
         yield live
-    finally:
-        if any(p.returncode is None for p in live.procs.values()):
-            await live.stop()
         token.undeclare()
-        await bus.aclose()
-        log.debug("launcher closed (pid %d)", os.getpid())
+    finally:
+        if live is not None:
+            if any(p.returncode is None for p in procs.values()):
+                await live.stop()
+            await live.bus.aclose()
+        else:
+            await reap(procs, 0.0)

@@ -16,6 +16,7 @@ from swarm.runtime.launcher import ProcessFailed, open_swarm
 from swarm.zenoh_bus import ZenohBus, make_config
 
 log = logging.getLogger(__name__)
+CONNECT_TIMEOUT_MS = 20_000  # a child may start before its router listens
 
 
 class ProgressLine:
@@ -77,7 +78,10 @@ async def serve_child(kind: str, args: argparse.Namespace, sc: scn.Scenario) -> 
     from swarm.runtime.world_proc import run_world
 
     connect = [args.connect] if args.connect else []
-    bus = ZenohBus.open(make_config("client", connect=connect, config_file=args.zenoh_config))
+    listen = [args.listen] if getattr(args, "listen", None) else []
+    mode = "router" if listen else "client"
+    conf = make_config(mode, connect, listen, args.zenoh_config, CONNECT_TIMEOUT_MS if connect else None)
+    bus = await ZenohBus.open_async(conf)
     try:
         if kind == "world":
             out = Path(args.out) if args.out else default_run_dir(sc)

@@ -99,10 +99,10 @@ class WorldProcess:
                 self.notify,
                 self._everyone_here,
                 STARTUP_TIMEOUT_S,
-                lambda: f"the agents {sorted(set(self.uavs) - self.members.alive)} to come alive",
+                lambda: f"{sorted(self._expected() - self.members.alive)} to come alive",
             )
             self.runtime["startup_s"] = time.time() - self.t0_wall_s if self.t0_wall_s else None
-            log.info("all %d agents alive: stepping (%s)", len(self.uavs), self.mode)
+            log.info("all %d agents alive: stepping (%s)", len(self.uavs), self.mode)  # tests wait for this line
             started = time.perf_counter()
             while not self.side.done() and not self.stop.is_set():
                 await (self._lockstep_step() if self.mode == "lockstep" else self._realtime_step())
@@ -114,9 +114,13 @@ class WorldProcess:
         finally:
             token.undeclare()
 
+    def _expected(self) -> set[str]:
+        """Who must be alive before step 0: every agent, and the launcher that started us."""
+        return set(self.uavs) | ({"launcher"} if self.watch_launcher else set())
+
     def _everyone_here(self) -> bool:
         self._pump(-1)
-        return set(self.uavs) <= self.members.alive or self.stop.is_set()
+        return self._expected() <= self.members.alive or self.stop.is_set()
 
     def _publish_obs(self) -> dict[str, Any]:
         obs = self.side.observe()
