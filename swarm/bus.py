@@ -142,10 +142,12 @@ def _match(pattern: list[str], chunks: list[str]) -> bool:
 
 class _MemoryToken(Token):
     def __init__(self, bus: "MemoryBus", key: str) -> None:
-        self.bus, self.key = bus, key
+        self.bus, self.key, self.declared = bus, key, True
 
     def undeclare(self) -> None:
-        self.bus._set_alive(self.key, False)
+        if self.declared:
+            self.declared = False
+            self.bus._release(self.key)
 
 
 class MemoryBus(Bus):
@@ -154,7 +156,7 @@ class MemoryBus(Bus):
     def __init__(self) -> None:
         self._subs: list[tuple[str, Subscription]] = []
         self._watches: list[tuple[str, Subscription]] = []
-        self._tokens: set[str] = set()
+        self._tokens: dict[str, int] = {}  # key -> tokens declared on it; alive while > 0 (as Zenoh)
 
     def put(self, key: str, payload: bytes) -> None:
         for expr, sub in list(self._subs):
@@ -173,7 +175,9 @@ class MemoryBus(Bus):
         return sub
 
     def declare_token(self, key: str) -> Token:
-        self._set_alive(key, True)
+        self._tokens[key] = self._tokens.get(key, 0) + 1
+        if self._tokens[key] == 1:
+            self._publish_alive(key, True)
         return _MemoryToken(self, key)
 
     def watch_alive(self, key_expr: str, notify: asyncio.Event | None = None) -> Subscription:
@@ -184,10 +188,13 @@ class MemoryBus(Bus):
         self._watches.append((key_expr, sub))
         return sub
 
-    def _set_alive(self, key: str, alive: bool) -> None:
-        if alive == (key in self._tokens):
-            return
-        (self._tokens.add if alive else self._tokens.discard)(key)
+    def _release(self, key: str) -> None:
+        self._tokens[key] -= 1
+        if self._tokens[key] == 0:
+            del self._tokens[key]
+            self._publish_alive(key, False)
+
+    def _publish_alive(self, key: str, alive: bool) -> None:
         for expr, sub in self._watches:
             if key_matches(expr, key):
                 sub.offer(Sample(key, b"", alive))

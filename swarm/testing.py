@@ -1,28 +1,25 @@
 """Pytest fixtures for integration tests of swarms on real Zenoh sessions.
 
-Installed as the pytest plugin ``uav_swarm`` (a ``pytest11`` entry point of
-the uav-swarm package): once the package is installed, its fixtures are
-available in every test, with no import and no ``conftest.py``. Fixtures:
+The pytest plugin ``uav_swarm`` (a ``pytest11`` entry point of uav-swarm):
+with the package installed, these fixtures are in every test, no import or
+``conftest.py`` needed.
 
-``zenoh_router``
-    A Zenoh router in its own process (``python -m swarm.cli router``) on a
-    free loopback port, up and accepting TCP connections; ``.endpoint``
-    (``"tcp/127.0.0.1:PORT"``) and ``.pid``. Ended after the test (SIGTERM,
-    then SIGKILL after 3 s).
-``zenoh_bus_factory``
-    ``zenoh_bus_factory()`` opens a :class:`swarm.zenoh_bus.ZenohBus` client
-    of that router; every bus it opened is closed after the test.
-``swarm_factory``
-    :func:`launch_swarm` with a fresh folder under ``tmp_path`` as the run
-    folder: the world and one process per UAV on their own router.
+- ``zenoh_router``: a Zenoh router process (``python -m swarm.cli router``)
+  on a free loopback port, accepting connections; ``.endpoint``
+  ("tcp/127.0.0.1:PORT"), ``.pid``. Ended after the test (SIGTERM; SIGKILL
+  after 3 s).
+- ``zenoh_bus_factory``: ``zenoh_bus_factory()`` opens a ``ZenohBus`` client
+  of that router; all are closed after the test.
+- ``swarm_factory``: :func:`launch_swarm` with a run folder under ``tmp_path``.
 
-Conditions for ``LiveSwarm.wait_until`` on the world's progress dict (keys
-``step``, ``t_s``, ``found``, ``targets``, ``alive``, ``modes``,
-``all_found``, ``search_done``): :func:`all_targets_found`,
-:func:`in_mode`, :func:`at_step`. Example (``asyncio_mode = "auto"``; in
-strict mode, mark the test ``@pytest.mark.asyncio``)::
+Conditions on the world's progress dict (``step``, ``t_s``, ``found``,
+``targets``, ``alive``, ``modes``, ``all_found``, ``search_done``) for
+``LiveSwarm.wait_until``, which raises TimeoutError after its timeout and
+ProcessFailed if the run ends first: :func:`all_targets_found`,
+:func:`in_mode`, :func:`at_step`. With ``asyncio_mode = "auto"`` (else mark
+tests ``@pytest.mark.asyncio``)::
 
-    from swarm.testing import at_step, in_mode
+    from swarm.testing import in_mode
 
     async def test_uav2_tracks(swarm_factory):
         async with swarm_factory(None, "mission.stop=search_done") as swarm:
@@ -30,14 +27,9 @@ strict mode, mark the test ``@pytest.mark.asyncio``)::
             await swarm.wait_finished(timeout_s=60)
         assert swarm.summary()["agents"][1]["final_mode"] == "target_tracking"
 
-    async def test_round_trip(zenoh_bus_factory):
-        a, b = zenoh_bus_factory(), zenoh_bus_factory()
-        sub = b.subscribe("demo/**")
-        ...  # a subscription is routed some time after subscribe():
-             # publish probes until one arrives before counting messages
-
-Every ``wait_until`` / ``get`` needs a timeout: a swarm that stalls must
-fail the test, not hang it. Zenoh is imported only when a fixture is used.
+A subscription is routed a moment after ``subscribe()`` returns: publish
+probes until one arrives before counting messages. Give every wait a
+timeout. Zenoh is imported only when a fixture or helper is used.
 """
 
 from __future__ import annotations
@@ -60,8 +52,8 @@ import pytest
 
 try:  # the fixtures also work for users in pytest-asyncio's strict mode
     from pytest_asyncio import fixture as _async_fixture
-except ImportError:  # pragma: no cover - without pytest-asyncio, async fixtures cannot run anyway
-    _async_fixture = pytest.fixture
+except ImportError:  # pragma: no cover - a plugin must not break pytest where pytest-asyncio is missing
+    _async_fixture = pytest.fixture  # type: ignore[assignment]
 
 if TYPE_CHECKING:
     from swarm.runtime.launcher import LiveSwarm
@@ -84,7 +76,7 @@ def free_port() -> int:
 
 @dataclass(frozen=True)
 class RouterProcess:
-    endpoint: str
+    endpoint: str  # "tcp/127.0.0.1:PORT"
     pid: int
     log_path: Path
 

@@ -128,15 +128,18 @@ class ZenohBus(Bus):
         return sub
 
     async def aclose(self) -> None:
-        for sub in self._subs:
-            sub.closed = True
-        for token in self._tokens:
-            token.undeclare()
-        for handle in self._declared + list(self._publishers.values()):
-            try:
-                handle.undeclare()
-            except Exception as e:  # already gone with a dead router: nothing to undo
-                log.debug("undeclare: %s", e)
-        self._declared.clear()
-        self._publishers.clear()
-        self.session.close()
+        """Undeclare everything, then close the session, whatever fails on the
+        way (an open session with callbacks declared hangs the exit)."""
+        try:
+            for sub in self._subs:
+                sub.closed = True
+            for handle in self._tokens + self._declared + list(self._publishers.values()):
+                try:
+                    handle.undeclare()
+                except Exception as e:  # already gone with a dead router: nothing to undo
+                    log.debug("undeclare: %s", e)
+        finally:
+            self._tokens.clear()
+            self._declared.clear()
+            self._publishers.clear()
+            self.session.close()
