@@ -73,7 +73,7 @@ def receivers(kind: str, agents: list[str], name: str | None) -> list[str]:
     if kind == "obs":
         return [name] if name in agents else []
     if kind == "radio":
-        return list(agents)  # every agent subscribes to radio/*, its own key included
+        return [a for a in agents if a != name]  # each agent subscribes to its peers' radio keys
     if kind in ("cmd", "final"):
         return ["world"]
     if kind == "ctl":

@@ -44,21 +44,23 @@ TEN_MB = 10 * 1024 * 1024
 AHEAD = 20
 
 # What each process must count, for R rounds of Injector traffic (see _inject_round):
-# radio/* reaches both agents, obs/uav-1 only uav-1, cmd/* and final/* only the
-# world, ctl everyone.
+# radio/<uav> reaches the other agent only, obs/uav-1 only uav-1, cmd/* and
+# final/* only the world, ctl everyone. The bad radio messages go on
+# radio/uav-2 (undecodable, spoofed: heard by uav-1) and radio/uav-1 (the
+# others: heard by uav-2).
 RADIO = {f"radio/{c}": R for c in ("undecodable", "version", "schema", "nonfinite", "oversize", "spoofed")}
 EXPECTED = {
     "world": {**{f"cmd/{c}": R for c in ("undecodable", "version", "schema", "nonfinite", "spoofed")},
               "ctl/undecodable": R, "final/undecodable": R, "final/spoofed": R},
-    "uav-1": {"obs/undecodable": R, **RADIO, "ctl/undecodable": R},
-    "uav-2": {**RADIO, "ctl/undecodable": R},
+    "uav-1": {"obs/undecodable": R, "radio/undecodable": R, "radio/spoofed": R, "ctl/undecodable": R},
+    "uav-2": {f"radio/{c}": R for c in ("version", "schema", "nonfinite", "oversize")} | {"ctl/undecodable": R},
 }
 EXPECTED_SUMMARY = {
     "cmd/nonfinite": R, "cmd/schema": R, "cmd/spoofed": R, "cmd/undecodable": R, "cmd/version": R,
     "ctl/undecodable": 3 * R,
     "final/spoofed": R, "final/undecodable": R,
     "obs/undecodable": R,
-    **{k: 2 * R for k in RADIO},
+    **RADIO,
 }
 
 
@@ -180,9 +182,9 @@ def test_each_process_logs_each_kind_and_cause_it_saw_once(runs: Runs) -> None:
 
 def test_the_oversize_payload_was_logged_as_oversize_not_parsed(runs: Runs) -> None:
     logs = h.logs(runs.dirty)
-    for uav in AGENTS:
-        line = next(x for x in logs[uav].splitlines() if "dropped a bad radio message (oversize)" in x)
-        assert f"> {wire.MAX_BYTES}" in line, line
+    line = next(x for x in logs["uav-2"].splitlines() if "dropped a bad radio message (oversize)" in x)
+    assert f"> {wire.MAX_BYTES}" in line, line
+    assert "oversize" not in logs["uav-1"]  # radio/uav-1 is not uav-1's to hear
 
 
 def _counts_of(summary: dict[str, Any], kind: str) -> int:
@@ -192,7 +194,7 @@ def _counts_of(summary: dict[str, Any], kind: str) -> int:
 def test_the_counts_add_up_per_kind(runs: Runs) -> None:
     """Per kind: messages sent on it times the processes that receive it."""
     s = h.summary(runs.dirty)
-    assert _counts_of(s, "radio") == 2 * 6 * R  # 6 bad radio messages a round, both agents
+    assert _counts_of(s, "radio") == 6 * R  # 6 bad radio messages a round, each heard by one agent
     assert _counts_of(s, "cmd") == 5 * R
     assert _counts_of(s, "ctl") == 3 * R  # world and both agents
     assert _counts_of(s, "obs") == R

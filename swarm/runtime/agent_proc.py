@@ -55,7 +55,10 @@ class Agent:
         self.step = -1
         n = self.notify
         self.obs_sub = bus.subscribe(keys.obs(run_id, uav_id), 64, Overflow.DROP_NEWEST, n)
-        self.radio_sub = bus.subscribe(keys.all_of(run_id, "radio"), 1 << 16, Overflow.DROP_NEWEST, n)
+        # one subscription per peer: an agent does not hear (and decode) its own bundles
+        self.radio_subs = [
+            bus.subscribe(keys.radio(run_id, u.id), 1 << 16, Overflow.DROP_NEWEST, n) for u in sc.uavs if u.id != uav_id
+        ]
         self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
         self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))
 
@@ -72,9 +75,9 @@ class Agent:
             log.warning("the launcher is gone: stopping")
             self.stop.set()
         now = time.time()
-        for s in self.radio_sub.drain():
+        for s in (s for sub in self.radio_subs for s in sub.drain()):
             got = self.bad.decode("radio", s, claimed=lambda m: m[0].sender)
-            if got is None or got[0].sender == self.id:
+            if got is None:
                 continue
             bundle, sent_wall_s = got
             if sent_wall_s > 0:
