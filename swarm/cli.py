@@ -106,8 +106,7 @@ def _run_inproc(sc: scn.Scenario, out: Path) -> dict:
     from swarm.snapshot import final_maps_and_footprints
 
     result = run_inproc(sc)
-    summary = result.recorder.summary(result.wall_time_s, result.interrupted)
-    summary["bad_input"] = {}
+    summary = result.summary()
     maps, footprints = final_maps_and_footprints(result)
     write_run(out, sc, summary, result.recorder.rows, maps, footprints)
     return summary

@@ -17,7 +17,7 @@ import logging
 import time
 from collections import defaultdict
 from dataclasses import dataclass
-from typing import Callable, Protocol
+from typing import Any, Callable, Protocol
 
 from agents.brain import AgentBrain
 from agents.belief import BeliefModel
@@ -101,6 +101,12 @@ class RunResult:
     brains: dict[str, AgentBrain]
     wall_time_s: float
     interrupted: bool = False
+
+    def summary(self) -> dict[str, Any]:
+        maps = {uid: b.belief.q for uid, b in self.brains.items()}
+        out = self.recorder.summary(self.wall_time_s, self.interrupted, maps)
+        out["bad_input"] = {}  # nothing crosses a wire in process
+        return out
 
 
 def run_inproc(

@@ -9,6 +9,7 @@ search is done (PAPER.md section 9), and computes the summary's metrics.
 from __future__ import annotations
 
 import hashlib
+import zlib
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,9 +22,16 @@ OSPA_CUTOFF_M = 100.0
 OSPA_P = 2.0
 
 
-def map_digest(q: np.ndarray) -> str:
-    """sha256 of the map's float64 bytes (C order)."""
+def map_sha256(q: np.ndarray) -> str:
+    """sha256 of the map's float64 bytes (C order): the summary's digest."""
     return hashlib.sha256(np.ascontiguousarray(q, dtype=np.float64).data).hexdigest()
+
+
+def map_crc32(q: np.ndarray) -> str:
+    """CRC-32 of the map's float64 bytes: the per-step digest of the timeline
+    (3x cheaper than sha256 on the hot path; any change of a bit shows, and
+    the summary's final sha256 backs it)."""
+    return f"{zlib.crc32(np.ascontiguousarray(q, dtype=np.float64).data):08x}"
 
 
 @dataclass(frozen=True)
@@ -34,14 +42,14 @@ class AgentReport:
     step: int
     mode: str
     tracks: tuple[tuple[str, float, float, float], ...]  # confirmed: (id, x_m, y_m, sigma_m)
-    map_sha256: str
+    map_crc32: str
     map_entropy_bits: float
 
     def as_row(self) -> dict[str, Any]:
         return {
             "mode": self.mode,
             "tracks": [list(t) for t in self.tracks],
-            "map_sha256": self.map_sha256,
+            "map_crc32": self.map_crc32,
             "map_entropy_bits": self.map_entropy_bits,
         }
 
@@ -97,7 +105,11 @@ class Recorder:
             return self.all_found_step is not None
         return False
 
-    def summary(self, wall_time_s: float, interrupted: bool = False) -> dict[str, Any]:
+    def summary(
+        self, wall_time_s: float, interrupted: bool = False, final_maps: dict[str, np.ndarray] | None = None
+    ) -> dict[str, Any]:
+        """The summary; ``final_maps`` (each UAV's map at the end) give the agents' sha256."""
+        maps = final_maps or {}
         dt = self.scenario.mission.dt_s
         steps = len(self.rows)
         return {
@@ -113,7 +125,7 @@ class Recorder:
             "all_found": self.all_found_step is not None,
             "time_to_find_all_s": _time(self.all_found_step, dt),
             "targets": [self._target_entry(tid, dt) for tid in self.target_ids],
-            "agents": [self._agent_entry(uid) for uid in sorted(self.last_reports)],
+            "agents": [self._agent_entry(uid, maps.get(uid)) for uid in sorted(self.last_reports)],
             "died": [{"id": uid, "step": k} for uid, k in sorted(self.died.items())],
             "metrics": self._metrics(),
         }
@@ -126,9 +138,10 @@ class Recorder:
             "first_detected_by": hit[1] if hit else None,
         }
 
-    def _agent_entry(self, uid: str) -> dict[str, Any]:
+    def _agent_entry(self, uid: str, q: np.ndarray | None) -> dict[str, Any]:
         rep = self.last_reports[uid]
-        return {"id": uid, "final_mode": rep.mode, "tracks": len(rep.tracks), "map_sha256": rep.map_sha256}
+        digest = map_sha256(q) if q is not None else None
+        return {"id": uid, "final_mode": rep.mode, "tracks": len(rep.tracks), "map_sha256": digest}
 
     def _metrics(self) -> dict[str, Any]:
         reps = self.last_reports.values()
@@ -143,7 +156,7 @@ class Recorder:
 def report_of(uid: str, step: int, mode: str, tracks: list[Any], q: np.ndarray) -> AgentReport:
     """An AgentReport from a brain's state (tracks: the confirmed ``Track`` objects)."""
     rows = tuple((t.id, float(t.x[0]), float(t.x[1]), float(t.sigma_m)) for t in tracks)
-    return AgentReport(uid, step, mode, rows, map_digest(q), binary_entropy_bits(q))
+    return AgentReport(uid, step, mode, rows, map_crc32(q), binary_entropy_bits(q))
 
 
 def _tracked_fraction(est: np.ndarray, truth_xy: np.ndarray) -> float:

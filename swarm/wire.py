@@ -93,7 +93,7 @@ def encode_obs(m: ObsMessage) -> bytes:
 
 def encode_cmd(m: CmdMessage) -> bytes:
     c, r = m.command, m.report
-    report = {"m": r.mode, "t": [list(t) for t in r.tracks], "h": r.map_sha256, "e": r.map_entropy_bits}
+    report = {"m": r.mode, "t": [list(t) for t in r.tracks], "h": r.map_crc32, "e": r.map_entropy_bits}
     return _pack("cmd", {"u": c.uav, "s": c.step, "c": [c.heading_rad, c.pan_rad, c.tilt_rad], "r": report})
 
 

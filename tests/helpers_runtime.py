@@ -59,7 +59,7 @@ def radio_bundle(sender: str, step: int) -> RadioBundle:
 
 
 def cmd_message(uav: str, step: int) -> wire.CmdMessage:
-    report = AgentReport(uav, step, "global_search", (("t1", 905.0, 812.0, 3.0),), "0" * 64, 0.5)
+    report = AgentReport(uav, step, "global_search", (("t1", 905.0, 812.0, 3.0),), "0" * 8, 0.5)
     return wire.CmdMessage(Command(uav, step, 1.0, 0.2, 0.3), report)
 
 

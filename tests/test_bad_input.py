@@ -158,7 +158,7 @@ def test_bad_input_changes_no_map_digest(runs: Runs) -> None:
         assert mine["step"] == theirs["step"]
         assert sorted(mine["agents"]) == sorted(theirs["agents"]) == AGENTS
         for uav in AGENTS:
-            assert mine["agents"][uav]["map_sha256"] == theirs["agents"][uav]["map_sha256"], f"{uav} at step {mine['step']}"
+            assert mine["agents"][uav]["map_crc32"] == theirs["agents"][uav]["map_crc32"], f"{uav} at step {mine['step']}"
         assert mine == theirs
 
 

@@ -12,14 +12,15 @@ from swarm.lockstep import run_inproc
 
 def _summary(*overrides: str) -> dict:
     r = run_inproc(scn.load(None, list(overrides)))
-    return json.loads(json.dumps(r.recorder.summary(r.wall_time_s)))
+    return json.loads(json.dumps(r.summary()))
 
 
 def test_two_runs_give_the_same_bits() -> None:
     sc = scn.load(None, ["mission.duration_s=60"])
     a, b = run_inproc(sc), run_inproc(sc)
     assert a.recorder.rows == b.recorder.rows
-    sa, sb = a.recorder.summary(0.0), b.recorder.summary(0.0)
+    sa, sb = a.summary(), b.summary()
+    sa.pop("wall_time_s"), sb.pop("wall_time_s")
     assert sa == sb
     other = run_inproc(scn.load(None, ["mission.duration_s=60", "seed=9"]))
     assert other.recorder.rows != a.recorder.rows

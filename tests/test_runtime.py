@@ -40,7 +40,7 @@ async def test_zenoh_lockstep_gives_the_inproc_bits(seed: int, tmp_path: Path) -
         await live.wait_finished(180)
         summary = live.summary()
     assert summary["runner"] == "zenoh" and summary["steps"] == sc.mission.steps
-    assert _comparable(summary) == _comparable(json.loads(json.dumps(ref.recorder.summary(0.0))))
+    assert _comparable(summary) == _comparable(json.loads(json.dumps(ref.summary())))
     got = _timeline(tmp_path)
     assert len(got) == len(ref.recorder.rows)
     for mine, theirs in zip(got, json.loads(json.dumps(ref.recorder.rows))):

@@ -55,7 +55,7 @@ def obs_msg(n_det: int = 3) -> wire.ObsMessage:
 
 def cmd_msg() -> wire.CmdMessage:
     tracks = (("t1", 0.1 + 0.2, -0.0, 1e-300), ("t9", awkward(7), awkward(8), awkward(9)))
-    report = AgentReport("uav-2", 11, "target_tracking", tracks, "ab" * 32, 0.1 + 0.2)
+    report = AgentReport("uav-2", 11, "target_tracking", tracks, "ab" * 4, 0.1 + 0.2)
     return wire.CmdMessage(Command("uav-2", 11, 0.1 + 0.2, -0.0, 1e-300), report)
 
 

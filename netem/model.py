@@ -1,0 +1,400 @@
+"""The pure radio-link model: for each message and receiver, deliver (when) or drop (why).
+
+Theory of operation. ``LinkModel.decide(sender, receiver, seq, t_s, size_bytes,
+distance_m)`` evaluates, in this order, and stops at the first drop:
+
+1. **partition / outage** at the send time ``t_s`` (windows are ``[start_s, end_s)``):
+   a partition separating the pair, or either radio down, drops with cause
+   ``"partition"`` (outages are counted under that cause too).
+2. **range**: with ``range_m > 0`` a distance above ``range_m`` drops (exactly
+   ``range_m`` delivers); with ``0 < range_soft_m < range_m`` a distance ``d`` past
+   ``range_soft_m`` drops with probability ``(d - soft) / (range - soft)``.
+3. **burst** (Gilbert-Elliott): the directed link's good/bad state steps once per
+   message offered to the link, *whatever its fate* (the fading is the channel's,
+   not the message's), then the message is lost with the state's loss probability.
+4. **loss**: independent loss with probability ``loss``.
+5. **bandwidth**: the sender's token bucket tail-dropped the message.
+6. **delivered** after ``delay_s + jitter + queueing``; with probability
+   ``duplicate`` a second copy follows with its own jitter draw.
+
+Randomness. Each decision hashes ``(seed, sender, receiver, seq)`` once with
+BLAKE2b (64-byte digest) and splits it into eight 64-bit words, each a uniform in
+[0, 1) from its top 53 bits; the *purpose* of a draw is its word index (range,
+burst state, burst loss, loss, jitter, duplicate, duplicate jitter). So a
+message meets the same fate in any process and in any evaluation order, with two
+inherently sequential exceptions:
+
+a. the Gilbert-Elliott state of a directed link evolves message by message, so
+   one link's decisions must come in increasing ``seq``: a smaller ``seq`` than the
+   link's last raises ``ValueError``; an equal one returns the cached decision and
+   is not counted again (idempotent).
+b. the token bucket belongs to the sender (one transmission serves every
+   receiver), keyed by ``(sender, bandwidth_Bps, queue_bytes)``: links sharing the
+   parameters share the bucket, a link overriding them gets one of its own. A
+   message enters the queue at ``t_s``, departs at ``max(t_s, last departure) +
+   size / bandwidth_Bps``; if the backlog at arrival plus its size exceeds
+   ``queue_bytes`` it is tail-dropped and does not enter. The bucket is charged
+   once per ``(sender, seq)`` (cached, the last ``BUCKET_WINDOW`` messages) for
+   every message the sender transmits, whatever the receivers' fates, except while
+   the sender's radio is down. Models in separate processes therefore agree as
+   long as each sees every message of the sender, in seq order per bucket.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import struct
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from statistics import NormalDist
+
+CAUSES: tuple[str, ...] = ("partition", "range", "burst", "loss", "bandwidth")
+JITTERS: tuple[str, ...] = ("uniform", "exponential", "normal")
+BUCKET_WINDOW = 4096  # messages per sender bucket kept for late receivers of the same message
+_WORDS = struct.Struct("<8Q").unpack
+_TO_UNIT = 2.0**-53
+_ZEROS = (0.0,) * 8
+_NORMAL_INV = NormalDist().inv_cdf
+_R_RANGE, _R_STATE, _R_BURST, _R_LOSS, _R_JITTER, _R_DUP, _R_DUP_JITTER = range(7)
+
+
+@dataclass(frozen=True)
+class LinkParams:
+    """One link's impairments; all off by default (the chapter's perfect link)."""
+
+    range_m: float = 0.0  # hard cut-off distance; 0 = unlimited
+    range_soft_m: float = 0.0  # 0 < soft < range: delivery 1 up to soft, linearly 0 at range_m
+    loss: float = 0.0  # independent loss probability
+    burst_enter: float = 0.0  # Gilbert-Elliott P(good -> bad) per message
+    burst_leave: float = 1.0  # P(bad -> good) per message
+    burst_loss_good: float = 0.0  # loss probability in the good state
+    burst_loss_bad: float = 1.0  # loss probability in the bad state
+    delay_s: float = 0.0  # fixed delay
+    jitter_s: float = 0.0  # jitter scale
+    jitter: str = "uniform"  # U[0, jitter_s] | exponential mean jitter_s | |N(0, jitter_s)|
+    duplicate: float = 0.0  # probability that a delivered message comes twice
+    bandwidth_Bps: float = 0.0  # sender's token bucket rate, bytes/s; 0 = unlimited
+    queue_bytes: float = 65536.0  # sender's queue bound; past it the tail drops
+
+    def __post_init__(self) -> None:
+        probs = (self.loss, self.burst_enter, self.burst_leave, self.burst_loss_good, self.burst_loss_bad, self.duplicate)
+        if not all(0.0 <= p <= 1.0 for p in probs):
+            raise ValueError(f"probabilities must lie in [0, 1]: {self}")
+        scales = (self.range_m, self.range_soft_m, self.delay_s, self.jitter_s, self.bandwidth_Bps, self.queue_bytes)
+        if not all(0.0 <= x < math.inf for x in scales):
+            raise ValueError(f"distances, times and rates must be finite and >= 0: {self}")
+        if self.jitter not in JITTERS:
+            raise ValueError(f"jitter must be one of {JITTERS}, not {self.jitter!r}")
+
+    @property
+    def soft_range(self) -> bool:
+        return 0.0 < self.range_soft_m < self.range_m
+
+    @property
+    def bursty(self) -> bool:
+        return self.burst_enter > 0.0 or self.burst_loss_good > 0.0
+
+    @property
+    def random(self) -> bool:
+        """Whether a decision on this link needs random draws."""
+        return self.soft_range or self.bursty or self.loss > 0 or self.jitter_s > 0 or self.duplicate > 0
+
+    @property
+    def ideal(self) -> bool:
+        return not (self.random or self.range_m or self.delay_s or self.bandwidth_Bps)
+
+
+PROFILES: dict[str, LinkParams] = {
+    # Perfect links: everything delivered at once (the chapter's assumption).
+    "ideal": LinkParams(),
+    # A poor but unlimited link: 30 % independent loss, 0.1 s delay plus U[0, 0.05] s jitter.
+    "lossy": LinkParams(loss=0.3, delay_s=0.1, jitter_s=0.05, jitter="uniform"),
+    # A contested channel: 600 m sure / 900 m cut-off, 10 % loss plus fades (bursts of
+    # mean 1 / 0.3 = 3.3 messages, 14 % of the time), 0.3 s + Exp(0.2 s) delay, 2 %
+    # duplicates, 4000 B/s per sender with an 8000 B queue (two seconds of backlog).
+    "contested": LinkParams(
+        range_m=900.0, range_soft_m=600.0, loss=0.1, burst_enter=0.05, burst_leave=0.3,
+        delay_s=0.3, jitter_s=0.2, jitter="exponential", duplicate=0.02,
+        bandwidth_Bps=4000.0, queue_bytes=8000.0,
+    ),
+}
+
+
+@dataclass(frozen=True)
+class Partition:
+    """During ``[start_s, end_s)`` no message passes between a member of ``a`` and one of ``b``."""
+
+    start_s: float
+    end_s: float
+    a: frozenset[str]
+    b: frozenset[str]
+
+    def separates(self, x: str, y: str) -> bool:
+        return (x in self.a and y in self.b) or (x in self.b and y in self.a)
+
+
+@dataclass(frozen=True)
+class Outage:
+    """During ``[start_s, end_s)`` the UAV's radio is down: it hears nothing, nobody hears it."""
+
+    start_s: float
+    end_s: float
+    uav: str
+
+
+@dataclass(frozen=True)
+class NetemConfig:
+    seed: int
+    default: LinkParams = LinkParams()
+    links: Mapping[tuple[str, str], LinkParams] = field(default_factory=dict)  # key: sorted pair
+    partitions: tuple[Partition, ...] = ()
+    outages: tuple[Outage, ...] = ()
+
+    def __post_init__(self) -> None:
+        for pair in self.links:
+            if len(pair) != 2 or pair[0] >= pair[1]:
+                raise ValueError(f"link keys are sorted pairs of distinct names, not {pair!r}")
+
+    def params(self, sender: str, receiver: str) -> LinkParams:
+        """The pair's override (either direction), else the default."""
+        pair = (sender, receiver) if sender < receiver else (receiver, sender)
+        return self.links.get(pair, self.default)
+
+    @property
+    def ideal(self) -> bool:
+        """Every impairment off everywhere."""
+        links_ideal = all(p.ideal for p in self.links.values())
+        return self.default.ideal and links_ideal and not self.partitions and not self.outages
+
+
+@dataclass(frozen=True)
+class Decision:
+    delivered: bool
+    cause: str | None  # None when delivered, else one of CAUSES
+    latency_s: float  # delay + jitter + queueing (0 when dropped)
+    copies: int  # 0 when dropped, 1, or 2 when duplicated
+    duplicate_latency_s: float = 0.0  # the second copy's latency when copies == 2
+
+
+_DROPS = {c: Decision(False, c, 0.0, 0) for c in CAUSES}
+
+
+def steps_for(latency_s: float, dt_s: float) -> int:
+    """Lockstep delivery offset in whole steps, at least 1."""
+    if not dt_s > 0:
+        raise ValueError(f"dt_s must be > 0, not {dt_s}")
+    return max(1, math.ceil(latency_s / dt_s - 1e-9))
+
+
+def _quantile(xs: list[float], q: float) -> float:
+    """Linear interpolation between order statistics (numpy's default) of sorted xs."""
+    pos = q * (len(xs) - 1)
+    lo = int(pos)
+    hi = min(lo + 1, len(xs) - 1)
+    return xs[lo] + (xs[hi] - xs[lo]) * (pos - lo)
+
+
+def _latency_summary(latencies_s: list[float]) -> dict[str, float | None]:
+    xs = sorted(latencies_s)
+    if not xs:
+        return {"p50": None, "p90": None, "p99": None, "max": None}
+    return {"p50": _quantile(xs, 0.5), "p90": _quantile(xs, 0.9), "p99": _quantile(xs, 0.99), "max": xs[-1]}
+
+
+@dataclass(slots=True)
+class LinkTally:
+    """Counts of one directed link."""
+
+    sent: int = 0
+    delivered: int = 0
+    duplicated: int = 0
+    bytes_sent: int = 0
+    dropped: dict[str, int] = field(default_factory=lambda: dict.fromkeys(CAUSES, 0))
+    latencies_s: list[float] = field(default_factory=list)  # first copies, in seq order
+
+    def record(self, decision: Decision, size_bytes: int) -> None:
+        self.sent += 1
+        self.bytes_sent += size_bytes
+        if decision.delivered:
+            self.delivered += 1
+            self.duplicated += decision.copies == 2
+            self.latencies_s.append(decision.latency_s)
+        else:
+            self.dropped[decision.cause] += 1  # type: ignore[index]
+
+    def add(self, other: LinkTally) -> None:
+        self.sent += other.sent
+        self.delivered += other.delivered
+        self.duplicated += other.duplicated
+        self.bytes_sent += other.bytes_sent
+        for cause, n in other.dropped.items():
+            self.dropped[cause] += n
+        self.latencies_s.extend(other.latencies_s)
+
+    def counts(self) -> dict[str, object]:
+        keys = ("sent", "delivered", "duplicated", "bytes_sent")
+        return {**{k: getattr(self, k) for k in keys}, "dropped": dict(self.dropped)}
+
+
+@dataclass
+class LinkCounters:
+    """Per directed link ``"sender->receiver"`` tallies."""
+
+    links: dict[str, LinkTally] = field(default_factory=dict)
+
+    def tally(self, sender: str, receiver: str) -> LinkTally:
+        return self.links.setdefault(f"{sender}->{receiver}", LinkTally())
+
+    def _total(self) -> LinkTally:
+        total = LinkTally()
+        for name in sorted(self.links):
+            total.add(self.links[name])
+        return total
+
+    def totals(self) -> dict[str, object]:
+        return self._total().counts()
+
+    def as_dict(self) -> dict[str, object]:
+        links = {n: {**t.counts(), "latency_s": _latency_summary(t.latencies_s)} for n, t in sorted(self.links.items())}
+        return {**self.totals(), "links": links, "latency_s": _latency_summary(self._total().latencies_s)}
+
+    @classmethod
+    def merge(cls, *many: LinkCounters) -> LinkCounters:
+        """What one model seeing every link would count (a link in several is summed)."""
+        merged = cls()
+        for counters in many:
+            for name, t in counters.links.items():
+                merged.links.setdefault(name, LinkTally()).add(t)
+        return merged
+
+
+@dataclass(slots=True)
+class _Bucket:
+    rate_Bps: float
+    queue_bytes: float
+    last_departure_s: float = -math.inf
+    last_seq: int | None = None
+    departures_s: dict[int, float | None] = field(default_factory=dict)  # seq -> departure, None = tail drop
+
+    def charge(self, seq: int, t_s: float, size_bytes: int) -> float | None:
+        if seq in self.departures_s:
+            return self.departures_s[seq]
+        if self.last_seq is not None and seq < self.last_seq:
+            raise ValueError(f"bucket at seq {self.last_seq}: seq {seq} missed or older than {BUCKET_WINDOW}")
+        backlog_B = max(0.0, (self.last_departure_s - t_s) * self.rate_Bps)
+        departure_s: float | None = None
+        if backlog_B + size_bytes <= self.queue_bytes:
+            departure_s = max(t_s, self.last_departure_s) + size_bytes / self.rate_Bps
+            self.last_departure_s = departure_s
+        self.last_seq = seq
+        self.departures_s[seq] = departure_s
+        while next(iter(self.departures_s)) < seq - BUCKET_WINDOW:
+            del self.departures_s[next(iter(self.departures_s))]
+        return departure_s
+
+
+@dataclass(slots=True)
+class _Link:
+    """A directed link's precomputed parameters and sequential state."""
+
+    p: LinkParams
+    key: bytes  # hash prefix (seed, sender, receiver)
+    random: bool
+    cuts: tuple[tuple[float, float], ...]  # partitions of the pair and the receiver's outages
+    sender_down: tuple[tuple[float, float], ...]
+    bucket: _Bucket | None
+    tally: LinkTally
+    bad: bool = False
+    last_seq: int | None = None
+    last: Decision | None = None
+
+    def uniforms(self, seq: int) -> tuple[float, ...]:
+        digest = hashlib.blake2b(self.key + seq.to_bytes(8, "little", signed=True), digest_size=64).digest()
+        return tuple((w >> 11) * _TO_UNIT for w in _WORDS(digest))
+
+    def jitter_s(self, u: float) -> float:
+        s, kind = self.p.jitter_s, self.p.jitter
+        if kind == "uniform":
+            return s * u
+        if kind == "exponential":
+            return -s * math.log1p(-u)
+        return -s * _NORMAL_INV(0.5 * (1.0 - u))  # (1 - u) / 2 in (0, 0.5]: |N(0, s)|
+
+    def step_burst(self, u: float) -> bool:
+        self.bad = (u >= self.p.burst_leave) if self.bad else (u < self.p.burst_enter)
+        return self.bad
+
+
+def _within(windows: tuple[tuple[float, float], ...], t_s: float) -> bool:
+    return any(start <= t_s < end for start, end in windows)
+
+
+class LinkModel:
+    """Decides every (message, receiver); counts every decision in ``counters``."""
+
+    def __init__(self, config: NetemConfig) -> None:
+        self.config = config
+        self.counters = LinkCounters()
+        self._links: dict[tuple[str, str], _Link] = {}
+        self._buckets: dict[tuple[str, float, float], _Bucket] = {}
+
+    def _link(self, sender: str, receiver: str) -> _Link:
+        if "\x1f" in sender + receiver:
+            raise ValueError("UAV names must not contain \\x1f")
+        cfg, p = self.config, self.config.params(sender, receiver)
+        def down(uav: str) -> tuple[tuple[float, float], ...]:
+            return tuple((o.start_s, o.end_s) for o in cfg.outages if o.uav == uav)
+
+        parts = tuple((q.start_s, q.end_s) for q in cfg.partitions if q.separates(sender, receiver))
+        bucket = None
+        if p.bandwidth_Bps > 0:
+            bucket = self._buckets.setdefault((sender, p.bandwidth_Bps, p.queue_bytes), _Bucket(p.bandwidth_Bps, p.queue_bytes))
+        key = f"netem\x1f{cfg.seed}\x1f{sender}\x1f{receiver}\x1f".encode()
+        link = _Link(p, key, p.random, parts + down(receiver), down(sender), bucket,
+                     self.counters.tally(sender, receiver))
+        self._links[(sender, receiver)] = link
+        return link
+
+    def decide(self, sender: str, receiver: str, seq: int, t_s: float, size_bytes: int, distance_m: float) -> Decision:
+        link = self._links.get((sender, receiver)) or self._link(sender, receiver)
+        if link.last_seq is not None and seq <= link.last_seq:
+            if seq == link.last_seq:
+                return link.last  # type: ignore[return-value]
+            raise ValueError(f"{sender}->{receiver}: seq {seq} after {link.last_seq}")
+        decision = self._evaluate(link, seq, t_s, size_bytes, distance_m)
+        link.last_seq, link.last = seq, decision
+        link.tally.record(decision, size_bytes)
+        return decision
+
+    def _evaluate(self, link: _Link, seq: int, t_s: float, size_bytes: int, distance_m: float) -> Decision:
+        p = link.p
+        u = link.uniforms(seq) if link.random else _ZEROS
+        sender_up = not (link.sender_down and _within(link.sender_down, t_s))
+        departure_s: float | None = t_s
+        if link.bucket is not None and sender_up:
+            departure_s = link.bucket.charge(seq, t_s, size_bytes)
+        bad = p.burst_enter > 0 and link.step_burst(u[_R_STATE])
+        if not sender_up or (link.cuts and _within(link.cuts, t_s)):
+            return _DROPS["partition"]
+        if p.range_m > 0 and not self._in_range(p, distance_m, u[_R_RANGE]):
+            return _DROPS["range"]
+        if u[_R_BURST] < (p.burst_loss_bad if bad else p.burst_loss_good):
+            return _DROPS["burst"]
+        if u[_R_LOSS] < p.loss:
+            return _DROPS["loss"]
+        if departure_s is None:
+            return _DROPS["bandwidth"]
+        base_s = p.delay_s + (departure_s - t_s)
+        latency_s = base_s + link.jitter_s(u[_R_JITTER]) if p.jitter_s > 0 else base_s
+        if u[_R_DUP] < p.duplicate:
+            return Decision(True, None, latency_s, 2, base_s + link.jitter_s(u[_R_DUP_JITTER]))
+        return Decision(True, None, latency_s, 1)
+
+    @staticmethod
+    def _in_range(p: LinkParams, distance_m: float, u: float) -> bool:
+        if not distance_m <= p.range_m:  # NaN is out of range too
+            return False
+        if p.soft_range and distance_m > p.range_soft_m:
+            return u >= (distance_m - p.range_soft_m) / (p.range_m - p.range_soft_m)
+        return True
