@@ -17,7 +17,7 @@ same bits. ``copy()`` is deep, so a belief can be checkpointed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -27,6 +27,8 @@ from swarm.core.camera import CameraPose, footprint_cells
 from swarm.core.grid import Grid
 from swarm.core.tracker import Tracker, TrackerParams, TrackerState
 from swarm.scenario import Scenario
+
+FOOTPRINT_CACHE = 256  # recent footprints kept (a step makes one per UAV)
 
 
 @dataclass(frozen=True)
@@ -40,6 +42,7 @@ class BeliefModel:
     beta: float
     imprint_min_sigma_m: float
     cameras: dict[str, tuple[float, float]]  # uav id -> (fov_rad, range_m)
+    _footprints: dict[tuple[object, ...], np.ndarray] = field(default_factory=dict, compare=False, repr=False)
 
     @classmethod
     def from_scenario(cls, sc: Scenario) -> "BeliefModel":
@@ -65,10 +68,21 @@ class BeliefModel:
         )
 
     def footprint(self, rec: ObsRecord) -> np.ndarray:
-        fov_rad, range_m = self.cameras[rec.origin]
+        """The record's footprint cells (read-only). A pure function of the
+        record's pose and gimbal, memoised: UAVs sharing a model (the
+        in-process driver) compute each footprint once."""
         p, g = rec.pose, rec.gimbal
-        cam = CameraPose(p.x_m, p.y_m, p.h_m, p.heading_rad, g.pan_rad, g.tilt_rad)
-        return footprint_cells(self.grid, cam, fov_rad, range_m)
+        key = (rec.origin, p.x_m, p.y_m, p.h_m, p.heading_rad, g.pan_rad, g.tilt_rad)
+        cells = self._footprints.get(key)
+        if cells is None:
+            fov_rad, range_m = self.cameras[rec.origin]
+            cam = CameraPose(p.x_m, p.y_m, p.h_m, p.heading_rad, g.pan_rad, g.tilt_rad)
+            cells = footprint_cells(self.grid, cam, fov_rad, range_m)
+            cells.setflags(write=False)
+            if len(self._footprints) >= FOOTPRINT_CACHE:
+                del self._footprints[next(iter(self._footprints))]  # the oldest
+            self._footprints[key] = cells
+        return cells
 
 
 @dataclass

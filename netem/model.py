@@ -54,8 +54,9 @@ JITTERS: tuple[str, ...] = ("uniform", "exponential", "normal")
 BUCKET_WINDOW = 4096  # messages per sender bucket kept for late receivers of the same message
 _WORDS = struct.Struct("<8Q").unpack
 _TO_UNIT = 2.0**-53
-_ZEROS = (0.0,) * 8
+_ZEROS = (0,) * 8
 _NORMAL_INV = NormalDist().inv_cdf
+_COUNTS = ("sent", "delivered", "duplicated", "bytes_sent")
 _R_RANGE, _R_STATE, _R_BURST, _R_LOSS, _R_JITTER, _R_DUP, _R_DUP_JITTER = range(7)
 
 
@@ -92,13 +93,10 @@ class LinkParams:
         return 0.0 < self.range_soft_m < self.range_m
 
     @property
-    def bursty(self) -> bool:
-        return self.burst_enter > 0.0 or self.burst_loss_good > 0.0
-
-    @property
     def random(self) -> bool:
         """Whether a decision on this link needs random draws."""
-        return self.soft_range or self.bursty or self.loss > 0 or self.jitter_s > 0 or self.duplicate > 0
+        drawn = (self.burst_enter, self.burst_loss_good, self.loss, self.jitter_s, self.duplicate)
+        return self.soft_range or any(x > 0 for x in drawn)
 
     @property
     def ideal(self) -> bool:
@@ -188,18 +186,17 @@ def steps_for(latency_s: float, dt_s: float) -> int:
 
 
 def _quantile(xs: list[float], q: float) -> float:
-    """Linear interpolation between order statistics (numpy's default) of sorted xs."""
+    """Linear interpolation between the order statistics of sorted ``xs`` (numpy's default)."""
     pos = q * (len(xs) - 1)
-    lo = int(pos)
-    hi = min(lo + 1, len(xs) - 1)
+    lo, hi = int(pos), min(int(pos) + 1, len(xs) - 1)
     return xs[lo] + (xs[hi] - xs[lo]) * (pos - lo)
 
 
 def _latency_summary(latencies_s: list[float]) -> dict[str, float | None]:
+    """p50, p90, p99 and max in seconds; all None when nothing was delivered."""
     xs = sorted(latencies_s)
-    if not xs:
-        return {"p50": None, "p90": None, "p99": None, "max": None}
-    return {"p50": _quantile(xs, 0.5), "p90": _quantile(xs, 0.9), "p99": _quantile(xs, 0.99), "max": xs[-1]}
+    qs = {"p50": 0.5, "p90": 0.9, "p99": 0.99, "max": 1.0}
+    return {k: (_quantile(xs, q) if xs else None) for k, q in qs.items()}
 
 
 @dataclass(slots=True)
@@ -224,17 +221,14 @@ class LinkTally:
             self.dropped[decision.cause] += 1  # type: ignore[index]
 
     def add(self, other: LinkTally) -> None:
-        self.sent += other.sent
-        self.delivered += other.delivered
-        self.duplicated += other.duplicated
-        self.bytes_sent += other.bytes_sent
+        for key in _COUNTS:
+            setattr(self, key, getattr(self, key) + getattr(other, key))
         for cause, n in other.dropped.items():
             self.dropped[cause] += n
         self.latencies_s.extend(other.latencies_s)
 
     def counts(self) -> dict[str, object]:
-        keys = ("sent", "delivered", "duplicated", "bytes_sent")
-        return {**{k: getattr(self, k) for k in keys}, "dropped": dict(self.dropped)}
+        return {**{k: getattr(self, k) for k in _COUNTS}, "dropped": dict(self.dropped)}
 
 
 @dataclass
@@ -289,8 +283,8 @@ class _Bucket:
             self.last_departure_s = departure_s
         self.last_seq = seq
         self.departures_s[seq] = departure_s
-        while next(iter(self.departures_s)) < seq - BUCKET_WINDOW:
-            del self.departures_s[next(iter(self.departures_s))]
+        if len(self.departures_s) > 2 * BUCKET_WINDOW:  # keep the last BUCKET_WINDOW
+            self.departures_s = {k: v for k, v in self.departures_s.items() if k > seq - BUCKET_WINDOW}
         return departure_s
 
 
@@ -309,9 +303,9 @@ class _Link:
     last_seq: int | None = None
     last: Decision | None = None
 
-    def uniforms(self, seq: int) -> tuple[float, ...]:
-        digest = hashlib.blake2b(self.key + seq.to_bytes(8, "little", signed=True), digest_size=64).digest()
-        return tuple((w >> 11) * _TO_UNIT for w in _WORDS(digest))
+    def words(self, seq: int) -> tuple[int, ...]:
+        """Eight 64-bit words of BLAKE2b(seed, sender, receiver, seq): one per purpose."""
+        return _WORDS(hashlib.blake2b(self.key + seq.to_bytes(8, "little", signed=True), digest_size=64).digest())
 
     def jitter_s(self, u: float) -> float:
         s, kind = self.p.jitter_s, self.p.jitter
@@ -324,6 +318,11 @@ class _Link:
     def step_burst(self, u: float) -> bool:
         self.bad = (u >= self.p.burst_leave) if self.bad else (u < self.p.burst_enter)
         return self.bad
+
+
+def _u(word: int) -> float:
+    """A uniform in [0, 1) from a word's top 53 bits."""
+    return (word >> 11) * _TO_UNIT
 
 
 def _within(windows: tuple[tuple[float, float], ...], t_s: float) -> bool:
@@ -349,7 +348,8 @@ class LinkModel:
         parts = tuple((q.start_s, q.end_s) for q in cfg.partitions if q.separates(sender, receiver))
         bucket = None
         if p.bandwidth_Bps > 0:
-            bucket = self._buckets.setdefault((sender, p.bandwidth_Bps, p.queue_bytes), _Bucket(p.bandwidth_Bps, p.queue_bytes))
+            bucket_key = (sender, p.bandwidth_Bps, p.queue_bytes)
+            bucket = self._buckets.setdefault(bucket_key, _Bucket(p.bandwidth_Bps, p.queue_bytes))
         key = f"netem\x1f{cfg.seed}\x1f{sender}\x1f{receiver}\x1f".encode()
         link = _Link(p, key, p.random, parts + down(receiver), down(sender), bucket,
                      self.counters.tally(sender, receiver))
@@ -369,32 +369,32 @@ class LinkModel:
 
     def _evaluate(self, link: _Link, seq: int, t_s: float, size_bytes: int, distance_m: float) -> Decision:
         p = link.p
-        u = link.uniforms(seq) if link.random else _ZEROS
+        w = link.words(seq) if link.random else _ZEROS
         sender_up = not (link.sender_down and _within(link.sender_down, t_s))
         departure_s: float | None = t_s
         if link.bucket is not None and sender_up:
             departure_s = link.bucket.charge(seq, t_s, size_bytes)
-        bad = p.burst_enter > 0 and link.step_burst(u[_R_STATE])
+        bad = p.burst_enter > 0 and link.step_burst(_u(w[_R_STATE]))
         if not sender_up or (link.cuts and _within(link.cuts, t_s)):
             return _DROPS["partition"]
-        if p.range_m > 0 and not self._in_range(p, distance_m, u[_R_RANGE]):
+        if p.range_m > 0 and not self._in_range(p, distance_m, w[_R_RANGE]):
             return _DROPS["range"]
-        if u[_R_BURST] < (p.burst_loss_bad if bad else p.burst_loss_good):
+        if _u(w[_R_BURST]) < (p.burst_loss_bad if bad else p.burst_loss_good):
             return _DROPS["burst"]
-        if u[_R_LOSS] < p.loss:
+        if _u(w[_R_LOSS]) < p.loss:
             return _DROPS["loss"]
         if departure_s is None:
             return _DROPS["bandwidth"]
         base_s = p.delay_s + (departure_s - t_s)
-        latency_s = base_s + link.jitter_s(u[_R_JITTER]) if p.jitter_s > 0 else base_s
-        if u[_R_DUP] < p.duplicate:
-            return Decision(True, None, latency_s, 2, base_s + link.jitter_s(u[_R_DUP_JITTER]))
+        latency_s = base_s + link.jitter_s(_u(w[_R_JITTER])) if p.jitter_s > 0 else base_s
+        if p.duplicate > 0 and _u(w[_R_DUP]) < p.duplicate:
+            return Decision(True, None, latency_s, 2, base_s + link.jitter_s(_u(w[_R_DUP_JITTER])))
         return Decision(True, None, latency_s, 1)
 
     @staticmethod
-    def _in_range(p: LinkParams, distance_m: float, u: float) -> bool:
+    def _in_range(p: LinkParams, distance_m: float, word: int) -> bool:
         if not distance_m <= p.range_m:  # NaN is out of range too
             return False
         if p.soft_range and distance_m > p.range_soft_m:
-            return u >= (distance_m - p.range_soft_m) / (p.range_m - p.range_soft_m)
+            return _u(word) >= (distance_m - p.range_soft_m) / (p.range_m - p.range_soft_m)
         return True
