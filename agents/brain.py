@@ -86,14 +86,16 @@ class AgentBrain:
         self.aim = Aim()
         self.seq = 0
         self.lost: list[tuple[int, str]] = []
+        self.heard: set[tuple[str, int]] = set()  # (sender, step) of the bundles applied
 
     # --- the step ----------------------------------------------------------
     def step(
         self, step: int, pose: Pose, gimbal: Gimbal, detections: np.ndarray, inbox: Sequence[RadioBundle]
     ) -> tuple[Command, RadioBundle]:
         for bundle in sorted(inbox, key=lambda b: (b.sender, b.step)):
-            if bundle.sender == self.id:
-                continue
+            if bundle.sender == self.id or (bundle.sender, bundle.step) in self.heard:
+                continue  # a duplicate (netem) is applied once
+            self.heard.add((bundle.sender, bundle.step))
             self.peers[bundle.sender] = PeerInfo(bundle.pose, bundle.step, bundle.mode)
             for rec in bundle.records:
                 self.belief.apply(self.model, rec)

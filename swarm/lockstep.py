@@ -6,8 +6,8 @@ It steps as DESIGN.md section 2 says, with no sockets and no waiting:
 2. each UAV's brain takes it and the radio bundles delivered at k (in
    canonical order: sender, then step) and returns its command for k and its
    one radio bundle of k;
-3. the radio delivers a bundle sent at k at k + 1 (perfect links: netem
-   plugs in behind the same :class:`Radio` interface);
+3. the radio (netem's link model) delivers a bundle sent at k at k + d,
+   d >= 1, or drops it; with the chapter's perfect links d = 1;
 4. the world applies the commands and moves to k + 1.
 """
 
@@ -15,14 +15,16 @@ from __future__ import annotations
 
 import logging
 import time
-from collections import defaultdict
 from dataclasses import dataclass
-from typing import Any, Callable, Protocol
+from typing import Any, Callable, Mapping, Protocol
 
 from agents.brain import AgentBrain
 from agents.belief import BeliefModel
 from agents.records import Command, RadioBundle
 from agents.world_model import UavObservation, World
+from netem.config import netem_config
+from netem.model import LinkCounters
+from netem.radio import NetemRadio
 from swarm.recorder import AgentReport, Recorder, Truth, report_of
 from swarm.scenario import Scenario
 
@@ -30,28 +32,11 @@ log = logging.getLogger(__name__)
 
 
 class Radio(Protocol):
-    """Carries radio bundles between UAVs, in whole steps."""
+    """Carries radio bundles between UAVs (``netem.radio.NetemRadio``)."""
 
-    def send(self, step: int, bundle: RadioBundle, receivers: list[str]) -> None: ...
+    def send(self, step: int, bundle: RadioBundle, receivers: Mapping[str, tuple[float, float]]) -> None: ...
 
     def deliver(self, step: int, receiver: str) -> list[RadioBundle]: ...
-
-
-class PerfectRadio:
-    """The chapter's perfect communication: every bundle reaches every other
-    UAV at the next step."""
-
-    def __init__(self) -> None:
-        self._due: dict[tuple[int, str], list[RadioBundle]] = defaultdict(list)
-
-    def send(self, step: int, bundle: RadioBundle, receivers: list[str]) -> None:
-        for r in receivers:
-            if r != bundle.sender:
-                self._due[(step + 1, r)].append(bundle)
-
-    def deliver(self, step: int, receiver: str) -> list[RadioBundle]:
-        got = self._due.pop((step, receiver), [])
-        return sorted(got, key=lambda b: (b.sender, b.step))
 
 
 class WorldSide:
@@ -100,11 +85,13 @@ class RunResult:
     world: World
     brains: dict[str, AgentBrain]
     wall_time_s: float
+    comm: LinkCounters
     interrupted: bool = False
 
     def summary(self) -> dict[str, Any]:
         maps = {uid: b.belief.q for uid, b in self.brains.items()}
         out = self.recorder.summary(self.wall_time_s, self.interrupted, maps)
+        out["comm"] = self.comm.as_dict()
         out["bad_input"] = {}  # nothing crosses a wire in process
         return out
 
@@ -119,7 +106,7 @@ def run_inproc(
     side = WorldSide(scenario, "inproc")
     model = BeliefModel.from_scenario(scenario)
     brains = {u.id: AgentBrain(scenario, u.id, model) for u in sorted(scenario.uavs, key=lambda u: u.id)}
-    radio = radio or PerfectRadio()
+    radio = radio or NetemRadio(netem_config(scenario), scenario.mission.dt_s)
     interrupted = False
     try:
         while not side.done():
@@ -130,7 +117,8 @@ def run_inproc(
     except KeyboardInterrupt:
         interrupted = True
         log.warning("interrupted at step %d", side.step)
-    return RunResult(side.recorder, side.world, brains, time.perf_counter() - started, interrupted)
+    comm = radio.counters if isinstance(radio, NetemRadio) else LinkCounters()
+    return RunResult(side.recorder, side.world, brains, time.perf_counter() - started, comm, interrupted)
 
 
 def _one_step(k: int, side: WorldSide, brains: dict[str, AgentBrain], radio: Radio) -> None:
@@ -138,11 +126,12 @@ def _one_step(k: int, side: WorldSide, brains: dict[str, AgentBrain], radio: Rad
     live = sorted(observations)
     commands: dict[str, Command] = {}
     reports: dict[str, AgentReport] = {}
+    positions = {uid: (o.pose.x_m, o.pose.y_m) for uid, o in observations.items()}
     for uid in live:
         obs = observations[uid]
         brain = brains[uid]
         cmd, bundle = brain.step(k, obs.pose, obs.gimbal, obs.detections, radio.deliver(k, uid))
-        radio.send(k, bundle, live)
+        radio.send(k, bundle, positions)
         commands[uid] = cmd
         reports[uid] = report_of(uid, k, brain.mode, brain.confirmed_tracks(), brain.belief.q)
     side.finish(observations, commands, reports)

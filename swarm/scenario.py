@@ -14,12 +14,14 @@ import math
 import re
 import tomllib
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, fields, is_dataclass
+from dataclasses import MISSING, dataclass, fields, is_dataclass
 from importlib import resources
 from typing import Any, get_args, get_origin, get_type_hints
 
 import numpy as np
 import tomli_w
+
+from netem.model import JITTERS, PROFILES
 
 log = logging.getLogger(__name__)
 
@@ -42,7 +44,8 @@ class ScenarioError(ValueError):
 
 @dataclass(frozen=True)
 class Field:
-    """A key: ``type`` is "float" | "int" | "str" | "tables" (array of tables) | "table"."""
+    """A key: ``type`` is "float" | "int" | "str" | "strs" (array of strings) | "tables"
+    (array of tables) | "table"."""
 
     type: str
     lo: float | None = None  # for "tables": the least number of items
@@ -79,6 +82,24 @@ _TARGET = {
     "accel_sigma_mps2": NONNEG,
     "velocity_tau_s": POS,
     "max_speed_mps": NONNEG,
+}
+
+
+UAV_ID = Field("str", pattern=r"[A-Za-z0-9_-]+")
+_LINK = {  # netem's link parameters: all optional, a missing one comes from the profile
+    "range_m": NONNEG,
+    "range_soft_m": NONNEG,
+    "loss": UNIT,
+    "burst_enter": UNIT,
+    "burst_leave": UNIT,
+    "burst_loss_good": UNIT,
+    "burst_loss_bad": UNIT,
+    "delay_s": NONNEG,
+    "jitter_s": NONNEG,
+    "jitter": Field("str", choices=JITTERS),
+    "duplicate": UNIT,
+    "bandwidth_Bps": NONNEG,
+    "queue_bytes": POS,
 }
 
 
@@ -126,6 +147,22 @@ SCHEMA: dict[str, Field] = {
     "tracking.lost_sigma_m": POS,
     "tracking.imprint_min_sigma_m": POS,
     "tracking.dwell_s": NONNEG,
+    "network": Field("table", required=False),  # optional keys: the profile fills the rest
+    "network.profile": Field("str", choices=tuple(PROFILES)),
+    **_under("network", _LINK),
+    "network.links": Field("tables", 0),
+    "network.links[].a": UAV_ID,
+    "network.links[].b": UAV_ID,
+    **_under("network.links[]", _LINK),
+    "network.partitions": Field("tables", 0),
+    "network.partitions[].start_s": NONNEG,
+    "network.partitions[].end_s": NONNEG,
+    "network.partitions[].a": Field("strs", pattern=UAV_ID.pattern),
+    "network.partitions[].b": Field("strs", pattern=UAV_ID.pattern),
+    "network.outages": Field("tables", 0),
+    "network.outages[].start_s": NONNEG,
+    "network.outages[].end_s": NONNEG,
+    "network.outages[].uav": UAV_ID,
 }
 DEFAULTS = {"uav_defaults": "uavs", "target_defaults": "targets"}  # defaults table -> its items
 
@@ -274,6 +311,68 @@ class TrackingSpec:
 
 
 @dataclass(frozen=True)
+class LinkSpec:
+    """Link parameters given in the scenario; None: take the profile's (or the network's) value."""
+
+    range_m: float | None = None
+    range_soft_m: float | None = None
+    loss: float | None = None
+    burst_enter: float | None = None
+    burst_leave: float | None = None
+    burst_loss_good: float | None = None
+    burst_loss_bad: float | None = None
+    delay_s: float | None = None
+    jitter_s: float | None = None
+    jitter: str | None = None
+    duplicate: float | None = None
+    bandwidth_Bps: float | None = None
+    queue_bytes: float | None = None
+
+    def given(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(LinkSpec) if getattr(self, f.name) is not None}
+
+
+@dataclass(frozen=True)
+class PairLinkSpec(LinkSpec):
+    a: str | None = None
+    b: str | None = None
+
+    def given(self) -> dict[str, Any]:
+        out = super().given()
+        out.pop("a", None), out.pop("b", None)
+        return out
+
+
+@dataclass(frozen=True)
+class PartitionSpec:
+    start_s: float
+    end_s: float
+    a: tuple[str, ...]
+    b: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class OutageSpec:
+    start_s: float
+    end_s: float
+    uav: str
+
+
+@dataclass(frozen=True)
+class NetworkSpec(LinkSpec):
+    profile: str = "ideal"
+    links: tuple[PairLinkSpec, ...] = ()
+    partitions: tuple[PartitionSpec, ...] = ()
+    outages: tuple[OutageSpec, ...] = ()
+
+    def given(self) -> dict[str, Any]:
+        return {k: v for k, v in super().given().items() if k in LINK_KEYS}
+
+
+LINK_KEYS = tuple(f.name for f in fields(LinkSpec))
+
+
+@dataclass(frozen=True)
 class Scenario:
     seed: int
     name: str
@@ -284,6 +383,7 @@ class Scenario:
     sensor: SensorSpec
     guidance: GuidanceSpec
     tracking: TrackingSpec
+    network: NetworkSpec = NetworkSpec()
 
     def with_overrides(self, *items: str) -> Scenario:
         """This scenario with overrides applied. It is already resolved, so
@@ -337,6 +437,11 @@ def _range_text(f: Field) -> str:
 
 
 def _check_value(f: Field, value: Any, path: str) -> Any:
+    if f.type == "strs":
+        if not isinstance(value, list | tuple):
+            raise ScenarioError(path, f"expected an array of strings, got {_show(value)}")
+        one = Field("str", pattern=f.pattern)
+        return tuple(_scalar(one, v, path, f"element {i}: ") for i, v in enumerate(value))
     if f.length and (not isinstance(value, list | tuple) or len(value) != f.length):
         raise ScenarioError(path, f"expected an array of {f.length} numbers, got {_show(value)}")
     if f.length:
@@ -464,8 +569,40 @@ def _check_tracking(d: Raw) -> None:
         raise ScenarioError("tracking.confirm_window", f"{window} is less than confirm_hits {hits}")
 
 
+def _check_ids(ids: Any, known: set[str], path: str) -> None:
+    for x in [ids] if isinstance(ids, str) else ids:
+        if x not in known:
+            raise ScenarioError(path, f"no UAV {x!r} in the scenario (UAVs: {', '.join(sorted(known))})")
+
+
+def _check_network(d: Raw) -> None:
+    net, known = d.get("network", {}), {u["id"] for u in d["uavs"]}
+    for i, link in enumerate(net.get("links", [])):
+        for end in ("a", "b"):
+            if end not in link:
+                raise ScenarioError(f"network.links[{i}].{end}", "missing key")
+            _check_ids(link[end], known, f"network.links[{i}].{end}")
+        if link["a"] == link["b"]:
+            raise ScenarioError(f"network.links[{i}].b", f"a link joins two UAVs, got {link['a']!r} twice")
+    for kind, ends in (("partitions", ("a", "b")), ("outages", ("uav",))):
+        for i, item in enumerate(net.get(kind, [])):
+            path = f"network.{kind}[{i}]"
+            for key in ("start_s", "end_s", *ends):
+                if key not in item:
+                    raise ScenarioError(f"{path}.{key}", "missing key")
+            for end in ends:
+                _check_ids(item[end], known, f"{path}.{end}")
+            if item["end_s"] <= item["start_s"]:
+                raise ScenarioError(f"{path}.end_s", f"{item['end_s']:g} must exceed start_s {item['start_s']:g}")
+    for i, table in enumerate([net, *net.get("links", [])]):
+        soft, hard = table.get("range_soft_m", 0.0), table.get("range_m", 0.0)
+        if soft and hard and soft >= hard:
+            path = "network" if i == 0 else f"network.links[{i - 1}]"
+            raise ScenarioError(f"{path}.range_soft_m", f"{soft:g} must be below range_m {hard:g}")
+
+
 CHECKS: tuple[Callable[[Raw], None], ...] = (
-    _check_mission, _check_areas, _check_uavs, _check_targets, _check_tracking)
+    _check_mission, _check_areas, _check_uavs, _check_targets, _check_tracking, _check_network)
 
 
 # ---------------------------------------------------------------- building and writing
@@ -496,6 +633,8 @@ def _build(cls: type, table: Raw) -> Any:
     kwargs, hints = {}, get_type_hints(cls)
     for f in fields(cls):
         value, hint = table.get(f.name, flat.get(f.name)), hints[f.name]
+        if value is None and f.default is not MISSING:
+            continue  # an optional key left out: the dataclass's default
         if isinstance(hint, type) and is_dataclass(hint):
             value = _build(hint, value)
         elif get_origin(hint) is tuple and isinstance(value, list):

@@ -12,7 +12,7 @@ Floats travel as float64, so values survive the trip bit for bit.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import msgpack
@@ -63,6 +63,7 @@ class FinalMessage:
     q: np.ndarray
     bad_input: dict[str, int]
     stats: dict[str, float]  # the agent's own counters (radio latency and such)
+    comm: dict[str, Any] = field(default_factory=dict)  # netem's counters of the links into this agent (netem.radio.counters_to_wire)
 
 
 # ------------------------------------------------------------------ encode
@@ -109,7 +110,7 @@ def encode_ctl(m: CtlMessage) -> bytes:
 def encode_final(m: FinalMessage) -> bytes:
     q = np.ascontiguousarray(m.q, dtype="<f8")
     body = {"u": m.uav, "s": m.step, "shape": list(q.shape), "q": q.tobytes(), "bad": m.bad_input}
-    return _pack("final", {**body, "st": {k: float(v) for k, v in m.stats.items()}})
+    return _pack("final", {**body, "st": {k: float(v) for k, v in m.stats.items()}, "c": m.comm})
 
 
 def encode_progress(body: dict[str, Any]) -> bytes:
@@ -224,7 +225,24 @@ def _dfinal(m: dict[str, Any]) -> FinalMessage:
     if not isinstance(stats, dict):
         raise WireError("schema", "stats: expected a map")
     counts = {_str(k, "bad-input kind"): _int(v, "bad-input count") for k, v in bad.items()}
-    return FinalMessage(_str(m["u"], "uav"), _int(m["s"], "step"), q, counts, {str(k): _num(v, "stat") for k, v in stats.items()})
+    stat = {str(k): _num(v, "stat") for k, v in stats.items()}
+    return FinalMessage(_str(m["u"], "uav"), _int(m["s"], "step"), q, counts, stat, _dcomm(m.get("c", {})))
+
+
+def _dcomm(c: Any) -> dict[str, Any]:
+    """Per-link counters: {"a->b": {sent, delivered, duplicated, bytes_sent: int,
+    dropped: {cause: int}, lat: [seconds]}}."""
+    if not isinstance(c, dict):
+        raise WireError("schema", "comm: expected a map")
+    out: dict[str, Any] = {}
+    for name, t in c.items():
+        if not isinstance(t, dict) or not isinstance(t.get("dropped"), dict):
+            raise WireError("schema", f"comm {name!r}: expected a map with 'dropped'")
+        counts = {k: _int(t[k], k) for k in ("sent", "delivered", "duplicated", "bytes_sent")}
+        dropped = {_str(k, "cause"): _int(v, "dropped") for k, v in t["dropped"].items()}
+        lat = [_num(x, "latency") for x in _list(t["lat"], "latencies")]
+        out[_str(name, "link")] = {**counts, "dropped": dropped, "lat": lat}
+    return out
 
 
 def _dprogress(m: dict[str, Any]) -> dict[str, Any]:

@@ -23,7 +23,8 @@ import numpy as np
 from agents.brain import AgentBrain
 from swarm import keys, wire
 from swarm.bus import Bus, Overflow
-from swarm.lockstep import PerfectRadio
+from netem.config import netem_config
+from netem.radio import NetemRadio, counters_to_wire
 from swarm.recorder import report_of
 from swarm.runtime.common import (
     STARTUP_TIMEOUT_S,
@@ -38,6 +39,7 @@ from swarm.scenario import Scenario
 
 log = logging.getLogger(__name__)
 LAUNCHER = "launcher"
+POSE_MEMORY = 10_000  # steps of own positions kept for late bundles
 
 
 class Agent:
@@ -45,7 +47,9 @@ class Agent:
         self.sc, self.id, self.run, self.bus, self.mode = sc, uav_id, run_id, bus, mode
         self.watch_launcher = watch_launcher
         self.brain = AgentBrain(sc, uav_id)
-        self.radio = PerfectRadio()
+        self.radio = NetemRadio(netem_config(sc), sc.mission.dt_s)
+        self.poses: dict[int, tuple[float, float]] = {}  # own position per step: netem's range test
+        self.unfiled: list[tuple[object, float]] = []  # bundles heard before own pose of their step
         self.bad = BadInput()
         self.notify = asyncio.Event()
         self.stop = asyncio.Event()
@@ -83,7 +87,20 @@ class Agent:
             if sent_wall_s > 0:
                 self.latency_ms.append((now - sent_wall_s) * 1e3)
             self.held[bundle.sender] = max(self.held.get(bundle.sender, -1), bundle.step)
-            self.radio.send(bundle.step, bundle, [self.id])
+            self.unfiled.append((bundle, sent_wall_s))
+        self._file()
+
+    def _file(self) -> None:
+        """Hand heard bundles to netem once this UAV's own position at their step is known."""
+        waiting = []
+        for bundle, sent_wall_s in self.unfiled:
+            xy = self.poses.get(bundle.step)  # type: ignore[attr-defined]
+            if xy is None:
+                waiting.append((bundle, sent_wall_s))
+                continue
+            wall = sent_wall_s if self.mode == "realtime" else None
+            self.radio.send(bundle.step, bundle, {self.id: xy}, wall)  # type: ignore[attr-defined]
+        self.unfiled = waiting
 
     def _next_obs(self) -> wire.ObsMessage | None:
         while (s := self.obs_sub.get_nowait()) is not None:
@@ -146,7 +163,10 @@ class Agent:
     def _step(self, obs: wire.ObsMessage) -> None:
         t0 = time.perf_counter()
         k = obs.step
-        inbox = self.radio.deliver(k, self.id)
+        self.poses[k] = (obs.pose.x_m, obs.pose.y_m)
+        self.poses.pop(k - POSE_MEMORY, None)
+        self._file()
+        inbox = self.radio.deliver(k, self.id, time.time() if self.mode == "realtime" else None)
         cmd, bundle = self.brain.step(k, obs.pose, obs.gimbal, obs.detections, inbox)
         report = report_of(self.id, k, self.brain.mode, self.brain.confirmed_tracks(), self.brain.belief.q)
         self.bus.put(keys.radio(self.run, self.id), wire.encode_radio(bundle, time.time()))
@@ -159,7 +179,8 @@ class Agent:
         if self.latency_ms:
             p50, p99 = np.percentile(self.latency_ms, [50, 99])
             stats.update(radio_latency_p50_ms=float(p50), radio_latency_p99_ms=float(p99))
-        msg = wire.FinalMessage(self.id, max(self.step, 0), self.brain.belief.q, dict(self.bad.counts), stats)
+        comm = counters_to_wire(self.radio.counters)
+        msg = wire.FinalMessage(self.id, max(self.step, 0), self.brain.belief.q, dict(self.bad.counts), stats, comm)
         self.bus.put(keys.final(self.run, self.id), wire.encode_final(msg))
 
 

@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from netem.model import LinkCounters
+from netem.radio import counters_from_wire
 from swarm import keys, wire
 from swarm.bus import Bus, Overflow
 from swarm.core.camera import footprint_polygon
@@ -215,6 +217,7 @@ class WorldProcess:
         for f in self.finals.values():
             for name, n in f.bad_input.items():
                 bad[name] = bad.get(name, 0) + n
+        summary["comm"] = LinkCounters.merge(*(counters_from_wire(f.comm) for f in self.finals.values())).as_dict()
         summary["bad_input"] = dict(sorted(bad.items()))
         summary["runtime"] = {
             **self.runtime,
