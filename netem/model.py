@@ -1,43 +1,38 @@
-"""The pure radio-link model: for each message and receiver, deliver (when) or drop (why).
+"""The pure radio-link model: for each message and receiver, deliver (after what latency) or drop (why).
 
-Theory of operation. ``LinkModel.decide(sender, receiver, seq, t_s, size_bytes,
-distance_m)`` evaluates, in this order, and stops at the first drop:
+Theory of operation. ``LinkModel.decide(sender, receiver, seq, t_s, size_bytes, distance_m)``
+evaluates, in this order, and stops at the first drop:
 
-1. **partition / outage** at the send time ``t_s`` (windows are ``[start_s, end_s)``):
-   a partition separating the pair, or either radio down, drops with cause
-   ``"partition"`` (outages are counted under that cause too).
-2. **range**: with ``range_m > 0`` a distance above ``range_m`` drops (exactly
-   ``range_m`` delivers); with ``0 < range_soft_m < range_m`` a distance ``d`` past
-   ``range_soft_m`` drops with probability ``(d - soft) / (range - soft)``.
-3. **burst** (Gilbert-Elliott): the directed link's good/bad state steps once per
-   message offered to the link, *whatever its fate* (the fading is the channel's,
-   not the message's), then the message is lost with the state's loss probability.
+1. **partition / outage** at the send time ``t_s`` (windows are ``[start_s, end_s)``): a
+   partition separating the pair, or either radio down, drops with cause ``"partition"``.
+2. **range**: with ``range_m > 0`` a distance above ``range_m`` drops (exactly ``range_m``
+   delivers); with ``0 < range_soft_m < range_m`` a distance ``d`` past ``range_soft_m`` drops
+   with probability ``(d - soft) / (range - soft)``.
+3. **burst** (Gilbert-Elliott): the directed link's good/bad state steps once per message
+   offered to the link, *whatever its fate* (the fading belongs to the channel), then the
+   message is lost with the state's loss probability.
 4. **loss**: independent loss with probability ``loss``.
 5. **bandwidth**: the sender's token bucket tail-dropped the message.
-6. **delivered** after ``delay_s + jitter + queueing``; with probability
-   ``duplicate`` a second copy follows with its own jitter draw.
+6. **delivered** after ``delay_s + jitter + queueing``; with probability ``duplicate`` a
+   second copy follows (same queueing, its own jitter draw).
 
-Randomness. Each decision hashes ``(seed, sender, receiver, seq)`` once with
-BLAKE2b (64-byte digest) and splits it into eight 64-bit words, each a uniform in
-[0, 1) from its top 53 bits; the *purpose* of a draw is its word index (range,
-burst state, burst loss, loss, jitter, duplicate, duplicate jitter). So a
-message meets the same fate in any process and in any evaluation order, with two
-inherently sequential exceptions:
+Randomness. A decision hashes ``(seed, sender, receiver, seq)`` once with BLAKE2b (64-byte
+digest) into eight 64-bit words, each a uniform in [0, 1) from its top 53 bits; a draw's
+*purpose* is its word index (range, burst state, burst loss, loss, jitter, duplicate,
+duplicate jitter). So a message meets the same fate in any process and any evaluation
+order, with two inherently sequential exceptions:
 
-a. the Gilbert-Elliott state of a directed link evolves message by message, so
-   one link's decisions must come in increasing ``seq``: a smaller ``seq`` than the
-   link's last raises ``ValueError``; an equal one returns the cached decision and
-   is not counted again (idempotent).
-b. the token bucket belongs to the sender (one transmission serves every
-   receiver), keyed by ``(sender, bandwidth_Bps, queue_bytes)``: links sharing the
-   parameters share the bucket, a link overriding them gets one of its own. A
-   message enters the queue at ``t_s``, departs at ``max(t_s, last departure) +
-   size / bandwidth_Bps``; if the backlog at arrival plus its size exceeds
-   ``queue_bytes`` it is tail-dropped and does not enter. The bucket is charged
-   once per ``(sender, seq)`` (cached, the last ``BUCKET_WINDOW`` messages) for
-   every message the sender transmits, whatever the receivers' fates, except while
-   the sender's radio is down. Models in separate processes therefore agree as
-   long as each sees every message of the sender, in seq order per bucket.
+a. the Gilbert-Elliott state of a directed link evolves message by message: one link's
+   decisions come in increasing ``seq``; a smaller ``seq`` than the link's last raises
+   ``ValueError``, an equal one returns the cached decision uncounted (idempotent).
+b. the token bucket belongs to the sender (one transmission serves every receiver), keyed
+   by ``(sender, bandwidth_Bps, queue_bytes)``: links sharing those share it, a link
+   overriding them has its own. A message enters the queue at ``t_s`` and departs at
+   ``max(t_s, last departure) + size / bandwidth_Bps``; if the backlog at arrival plus its
+   size exceeds ``queue_bytes`` it is tail-dropped and does not enter. The bucket is charged
+   once per ``(sender, seq)`` (cached for ``BUCKET_WINDOW`` messages), whatever the receivers'
+   fates, except while the sender's radio is down. Models in separate processes (say, one
+   per receiver) agree as long as each sees every message of the sender, in seq order.
 """
 
 from __future__ import annotations
@@ -80,13 +75,10 @@ class LinkParams:
 
     def __post_init__(self) -> None:
         probs = (self.loss, self.burst_enter, self.burst_leave, self.burst_loss_good, self.burst_loss_bad, self.duplicate)
-        if not all(0.0 <= p <= 1.0 for p in probs):
-            raise ValueError(f"probabilities must lie in [0, 1]: {self}")
         scales = (self.range_m, self.range_soft_m, self.delay_s, self.jitter_s, self.bandwidth_Bps, self.queue_bytes)
-        if not all(0.0 <= x < math.inf for x in scales):
-            raise ValueError(f"distances, times and rates must be finite and >= 0: {self}")
-        if self.jitter not in JITTERS:
-            raise ValueError(f"jitter must be one of {JITTERS}, not {self.jitter!r}")
+        ok = all(0.0 <= x <= 1.0 for x in probs) and all(0.0 <= x < math.inf for x in scales)
+        if not ok or self.jitter not in JITTERS:
+            raise ValueError(f"probabilities in [0, 1], finite scales >= 0, jitter in {JITTERS}: {self}")
 
     @property
     def soft_range(self) -> bool:
@@ -111,11 +103,9 @@ PROFILES: dict[str, LinkParams] = {
     # A contested channel: 600 m sure / 900 m cut-off, 10 % loss plus fades (bursts of
     # mean 1 / 0.3 = 3.3 messages, 14 % of the time), 0.3 s + Exp(0.2 s) delay, 2 %
     # duplicates, 4000 B/s per sender with an 8000 B queue (two seconds of backlog).
-    "contested": LinkParams(
-        range_m=900.0, range_soft_m=600.0, loss=0.1, burst_enter=0.05, burst_leave=0.3,
-        delay_s=0.3, jitter_s=0.2, jitter="exponential", duplicate=0.02,
-        bandwidth_Bps=4000.0, queue_bytes=8000.0,
-    ),
+    "contested": LinkParams(range_m=900.0, range_soft_m=600.0, loss=0.1, burst_enter=0.05, burst_leave=0.3,
+                            delay_s=0.3, jitter_s=0.2, jitter="exponential", duplicate=0.02,
+                            bandwidth_Bps=4000.0, queue_bytes=8000.0),
 }
 
 
@@ -161,13 +151,15 @@ class NetemConfig:
 
     @property
     def ideal(self) -> bool:
-        """Every impairment off everywhere."""
-        links_ideal = all(p.ideal for p in self.links.values())
-        return self.default.ideal and links_ideal and not self.partitions and not self.outages
+        """Every impairment off everywhere: the chapter's perfect links."""
+        links_ideal = self.default.ideal and all(p.ideal for p in self.links.values())
+        return links_ideal and not self.partitions and not self.outages
 
 
 @dataclass(frozen=True)
 class Decision:
+    """One message's fate at one receiver; it arrives at ``t_s + latency_s`` (and the copy's)."""
+
     delivered: bool
     cause: str | None  # None when delivered, else one of CAUSES
     latency_s: float  # delay + jitter + queueing (0 when dropped)
@@ -299,6 +291,7 @@ class _Link:
     sender_down: tuple[tuple[float, float], ...]
     bucket: _Bucket | None
     tally: LinkTally
+    fixed: Decision | None = None  # the delivery of a link without draws or bucket
     bad: bool = False
     last_seq: int | None = None
     last: Decision | None = None
@@ -325,6 +318,10 @@ def _u(word: int) -> float:
     return (word >> 11) * _TO_UNIT
 
 
+def _down(config: NetemConfig, uav: str) -> tuple[tuple[float, float], ...]:
+    return tuple((o.start_s, o.end_s) for o in config.outages if o.uav == uav)
+
+
 def _within(windows: tuple[tuple[float, float], ...], t_s: float) -> bool:
     return any(start <= t_s < end for start, end in windows)
 
@@ -342,17 +339,15 @@ class LinkModel:
         if "\x1f" in sender + receiver:
             raise ValueError("UAV names must not contain \\x1f")
         cfg, p = self.config, self.config.params(sender, receiver)
-        def down(uav: str) -> tuple[tuple[float, float], ...]:
-            return tuple((o.start_s, o.end_s) for o in cfg.outages if o.uav == uav)
-
         parts = tuple((q.start_s, q.end_s) for q in cfg.partitions if q.separates(sender, receiver))
         bucket = None
         if p.bandwidth_Bps > 0:
             bucket_key = (sender, p.bandwidth_Bps, p.queue_bytes)
             bucket = self._buckets.setdefault(bucket_key, _Bucket(p.bandwidth_Bps, p.queue_bytes))
         key = f"netem\x1f{cfg.seed}\x1f{sender}\x1f{receiver}\x1f".encode()
-        link = _Link(p, key, p.random, parts + down(receiver), down(sender), bucket,
-                     self.counters.tally(sender, receiver))
+        cuts, sender_down = parts + _down(cfg, receiver), _down(cfg, sender)
+        fixed = None if p.random or bucket else Decision(True, None, p.delay_s, 1)
+        link = _Link(p, key, p.random, cuts, sender_down, bucket, self.counters.tally(sender, receiver), fixed)
         self._links[(sender, receiver)] = link
         return link
 
@@ -379,6 +374,8 @@ class LinkModel:
             return _DROPS["partition"]
         if p.range_m > 0 and not self._in_range(p, distance_m, w[_R_RANGE]):
             return _DROPS["range"]
+        if link.fixed is not None:
+            return link.fixed
         if _u(w[_R_BURST]) < (p.burst_loss_bad if bad else p.burst_loss_good):
             return _DROPS["burst"]
         if _u(w[_R_LOSS]) < p.loss:
@@ -386,7 +383,7 @@ class LinkModel:
         if departure_s is None:
             return _DROPS["bandwidth"]
         base_s = p.delay_s + (departure_s - t_s)
-        latency_s = base_s + link.jitter_s(_u(w[_R_JITTER])) if p.jitter_s > 0 else base_s
+        latency_s = (base_s + link.jitter_s(_u(w[_R_JITTER]))) if p.jitter_s > 0 else base_s
         if p.duplicate > 0 and _u(w[_R_DUP]) < p.duplicate:
             return Decision(True, None, latency_s, 2, base_s + link.jitter_s(_u(w[_R_DUP_JITTER])))
         return Decision(True, None, latency_s, 1)

@@ -19,7 +19,11 @@ noisy. Keys (later work adds its own):
 - ``startup_s``: from the launcher's start to the world's first step;
 - ``radio_latency_p50_ms`` / ``radio_latency_p99_ms``: radio bundle latency
   (sender's publish to the receiver's event loop) from the agents' own
-  counters, in realtime mode on a 15 s mission.
+  counters, in realtime mode on a 15 s mission;
+- ``netem_decision_us``: one link decision of the ``contested`` profile
+  (every impairment on); ``netem_decision_ideal_us`` with every one off;
+- ``netem_on_vs_off_wall_ratio``: the default mission in process with the
+  ``lossy`` profile over the same with ``ideal`` links.
 """
 
 from __future__ import annotations
@@ -133,10 +137,29 @@ def bench_zenoh(sc: scn.Scenario, inproc_wall_s: float) -> dict[str, Any]:
     }
 
 
+def bench_netem(sc: scn.Scenario, quick: bool) -> dict[str, float]:
+    from netem.model import PROFILES, LinkModel, NetemConfig
+    from swarm.lockstep import run_inproc
+
+    n = 20_000 if quick else 200_000
+    out: dict[str, float] = {}
+    for name, key in (("contested", "netem_decision_us"), ("ideal", "netem_decision_ideal_us")):
+        model = LinkModel(NetemConfig(seed=sc.seed, default=PROFILES[name]))
+        t0 = time.perf_counter()
+        for seq in range(n):
+            model.decide("uav-1", "uav-2", seq, seq * 0.3, 300, 700.0)
+        out[key] = (time.perf_counter() - t0) / n * 1e6
+    off = run_inproc(sc).wall_time_s
+    on = run_inproc(scn.load(None, ["network.profile=lossy"])).wall_time_s
+    out["netem_on_vs_off_wall_ratio"] = on / off
+    return out
+
+
 def run_bench(quick: bool = False) -> dict[str, Any]:
     sc = scn.load(None)
     out: dict[str, Any] = {}
     out.update(bench_map(sc, quick))
     out.update(bench_mission(sc))
     out.update(bench_zenoh(sc, out["mission_wall_s"]))
+    out.update(bench_netem(sc, quick))
     return {k: (round(v, 9) if isinstance(v, float) else v) for k, v in out.items()}

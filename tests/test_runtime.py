@@ -32,9 +32,19 @@ def _comparable(summary: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in summary.items() if k not in NOT_COMPARED}
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3])
-async def test_zenoh_lockstep_gives_the_inproc_bits(seed: int, tmp_path: Path) -> None:
-    sc = scn.load(None, [f"seed={seed}"])
+@pytest.mark.parametrize(
+    "seed, network",
+    [
+        (1, []),
+        (2, []),
+        (3, []),
+        (1, ["network.profile=contested"]),
+        (2, ["network.loss=0.3", "network.range_m=600", "network.delay_s=1.0", "network.jitter_s=2.0"]),
+    ],
+    ids=["seed1", "seed2", "seed3", "contested", "lossy-delayed"],
+)
+async def test_zenoh_lockstep_gives_the_inproc_bits(seed: int, network: list[str], tmp_path: Path) -> None:
+    sc = scn.load(None, [f"seed={seed}", *network])
     ref = run_inproc(sc)
     async with open_swarm(sc, tmp_path, "lockstep") as live:
         await live.wait_finished(180)
@@ -48,6 +58,9 @@ async def test_zenoh_lockstep_gives_the_inproc_bits(seed: int, tmp_path: Path) -
         assert mine == theirs
     assert summary["bad_input"] == {}
     assert set(summary["runtime"]["agent_busy_s"]) == {"uav-1", "uav-2"}  # every final map arrived
+    assert summary["comm"]["sent"] == 2 * sc.mission.steps  # netem's decisions, counted per receiver
+    if network:
+        assert summary["comm"]["delivered"] < summary["comm"]["sent"]
 
 
 async def test_a_sigkilled_agent_is_noticed_and_the_mission_goes_on(tmp_path: Path) -> None:
