@@ -105,12 +105,14 @@ def _transcription_fn(grid: Grid, sc: scn.Scenario, q: np.ndarray) -> Callable[[
     return step
 
 
-def bench_mission(sc: scn.Scenario) -> dict[str, float]:
+def bench_mission(sc: scn.Scenario, repeats: int = 3) -> dict[str, float]:
+    """The default mission in process: the median wall time of ``repeats`` runs."""
     from swarm.lockstep import run_inproc
 
-    result = run_inproc(sc)
-    sim_s = len(result.recorder.rows) * sc.mission.dt_s
-    return {"mission_wall_s": result.wall_time_s, "mission_realtime_factor": sim_s / result.wall_time_s}
+    runs = [run_inproc(sc) for _ in range(repeats)]
+    wall_s = statistics.median(r.wall_time_s for r in runs)
+    sim_s = len(runs[0].recorder.rows) * sc.mission.dt_s
+    return {"mission_wall_s": wall_s, "mission_realtime_factor": sim_s / wall_s}
 
 
 def bench_zenoh(sc: scn.Scenario, inproc_wall_s: float) -> dict[str, Any]:
