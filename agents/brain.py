@@ -7,10 +7,9 @@ sender and step), and returns the command for k and the one radio bundle of
 step k. No clock, no sockets, no global random state.
 
 Per step:
-1. fold the peers' records into the belief (the chapter's broadcast scheme:
-   apply what arrives, when it arrives);
-2. advance the belief to k (uncertainty propagation, track prediction);
-3. fold the UAV's own record of k in;
+1-3. the fusion strategy (``[fusion] strategy``, agents/fusion/) takes the
+   bundles delivered at k, moves the belief to k (uncertainty propagation,
+   track prediction) and folds the UAV's own record of k in;
 4. decide: confirmed tracks are split into as many groups as there are live
    UAVs and assigned to the nearest UAVs (section 14.4.2); a UAV with a
    group is in "target_tracking" (standoff orbit, gimbal on the group), the
@@ -33,6 +32,8 @@ from typing import Sequence
 import numpy as np
 
 from agents.belief import Belief, BeliefModel
+from agents.fusion import make_fusion
+from agents.fusion.base import Fusion
 from agents.records import Command, Gimbal, ObsRecord, Pose, RadioBundle
 from swarm.core import guidance as gd
 from swarm.core.allocation import assign_groups, group_targets
@@ -42,13 +43,6 @@ from swarm.scenario import Scenario, SearchArea
 
 PEER_TIMEOUT_S = 5.0
 ORBIT_RANGE_FRACTION = 0.8  # the orbit stays within this share of the camera's ground radius
-
-
-@dataclass(frozen=True)
-class PeerInfo:
-    pose: Pose
-    step: int
-    mode: str
 
 
 @dataclass
@@ -79,40 +73,40 @@ class AgentBrain:
             math.radians(scenario.guidance.segment_width_deg),
             grid.cell_m,
         )
-        self.belief = Belief.initial(self.model)
-        self.peers: dict[str, PeerInfo] = {}
+        self.fusion: Fusion = make_fusion(scenario, uav_id, self.model)
         self.mode = "fly_to_search_area"
         self.entered_area = False
         self.aim = Aim()
         self.seq = 0
         self.lost: list[tuple[int, str]] = []
-        self.heard: set[tuple[str, int]] = set()  # (sender, step) of the bundles applied
 
     # --- the step ----------------------------------------------------------
     def step(
         self, step: int, pose: Pose, gimbal: Gimbal, detections: np.ndarray, inbox: Sequence[RadioBundle]
     ) -> tuple[Command, RadioBundle]:
         for bundle in sorted(inbox, key=lambda b: (b.sender, b.step)):
-            if bundle.sender == self.id or (bundle.sender, bundle.step) in self.heard:
-                continue  # a duplicate (netem) is applied once
-            self.heard.add((bundle.sender, bundle.step))
-            self.peers[bundle.sender] = PeerInfo(bundle.pose, bundle.step, bundle.mode)
-            for rec in bundle.records:
-                self.belief.apply(self.model, rec)
-        self.lost += [(step, tid) for tid in self.belief.advance(self.model, step)]
+            if bundle.sender != self.id:
+                self.fusion.ingest(bundle)
         own = ObsRecord(self.id, self.seq, step, pose, gimbal, np.asarray(detections, dtype=float).reshape(-1, 2))
         self.seq += 1
-        self.belief.apply(self.model, own)
+        self.lost += [(step, tid) for tid in self.fusion.observe(step, own)]
         command = self._decide(step, pose)
-        return command, RadioBundle(self.id, step, pose, self.mode, (own,))
+        return command, self.fusion.outgoing(step, pose, self.mode)
+
+    @property
+    def belief(self) -> Belief:
+        return self.fusion.belief
 
     def confirmed_tracks(self) -> list[Track]:
         return self.model.tracker.confirmed(self.belief.tracks)
 
     # --- decisions ---------------------------------------------------------
+    def _peers(self) -> list[tuple[str, int, Pose]]:
+        return [(uid, k, p) for uid, (k, p) in sorted(self.fusion.poses().items()) if uid != self.id]
+
     def _live_uavs(self, step: int, pose: Pose) -> list[tuple[str, np.ndarray]]:
         timeout = int(round(PEER_TIMEOUT_S / self.sc.mission.dt_s))
-        live = [(pid, p.pose.xy) for pid, p in self.peers.items() if step - p.step <= timeout]
+        live = [(uid, p.xy) for uid, k, p in self._peers() if step - k <= timeout]
         return sorted(live + [(self.id, pose.xy)], key=lambda item: item[0])
 
     def _decide(self, step: int, pose: Pose) -> Command:
@@ -137,7 +131,7 @@ class AgentBrain:
         self.mode = "global_search" if self.entered_area else "fly_to_search_area"
         g = self.sc.guidance
         v_g, _ = gd.goal_vector(xy, pose.heading_rad, self.segments, self.model.grid, self.belief.q * self.area_mask)
-        others = [p.pose.xy for _, p in sorted(self.peers.items())]
+        others = [p.xy for _, _, p in self._peers()]
         v_uav = gd.repulsion_vector(xy, others, g.uav_comfort_m)
         v_c = gd.unit(
             gd.containment_vector(xy, self.area.distance_inside, self.area.nearest_point, g.boundary_comfort_m)

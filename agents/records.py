@@ -50,14 +50,30 @@ class ObsRecord:
 
 
 @dataclass(frozen=True, eq=False)
+class MapCells:
+    """Cells of a map in log-odds: flat indices (int64) and values (float64)."""
+
+    shape: tuple[int, int]
+    index: np.ndarray
+    log_odds: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
 class RadioBundle:
-    """The one radio message a UAV sends each step (DESIGN.md section 2)."""
+    """The one radio message a UAV sends each step (DESIGN.md section 2).
+
+    What it carries depends on the fusion strategy: observation ``records``
+    (its own, or relayed), a ``digest`` of the records it holds (per origin,
+    the highest contiguous sequence number), and ``cells`` of its map.
+    """
 
     sender: str
     step: int
     pose: Pose
     mode: str
     records: tuple[ObsRecord, ...]
+    digest: tuple[tuple[str, int], ...] = ()
+    cells: MapCells | None = None
 
 
 @dataclass(frozen=True)

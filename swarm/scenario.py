@@ -21,6 +21,7 @@ from typing import Any, get_args, get_origin, get_type_hints
 import numpy as np
 import tomli_w
 
+from agents.fusion import STRATEGIES
 from netem.model import JITTERS, PROFILES
 
 log = logging.getLogger(__name__)
@@ -147,6 +148,10 @@ SCHEMA: dict[str, Field] = {
     "tracking.lost_sigma_m": POS,
     "tracking.imprint_min_sigma_m": POS,
     "tracking.dwell_s": NONNEG,
+    "fusion.strategy": Field("str", choices=STRATEGIES),
+    "fusion.budget_bytes_per_step": Field("int", 1),
+    "fusion.consensus_cells": Field("str", choices=("changed", "full")),
+    "fusion.consensus_full_every": Field("int", 1),
     "network": Field("table", required=False),  # optional keys: the profile fills the rest
     "network.profile": Field("str", choices=tuple(PROFILES)),
     **_under("network", _LINK),
@@ -373,6 +378,14 @@ LINK_KEYS = tuple(f.name for f in fields(LinkSpec))
 
 
 @dataclass(frozen=True)
+class FusionSpec:
+    strategy: str
+    budget_bytes_per_step: int
+    consensus_cells: str
+    consensus_full_every: int
+
+
+@dataclass(frozen=True)
 class Scenario:
     seed: int
     name: str
@@ -383,6 +396,7 @@ class Scenario:
     sensor: SensorSpec
     guidance: GuidanceSpec
     tracking: TrackingSpec
+    fusion: FusionSpec
     network: NetworkSpec = NetworkSpec()
 
     def with_overrides(self, *items: str) -> Scenario:

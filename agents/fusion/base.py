@@ -1,0 +1,95 @@
+"""The contract of a fusion strategy, and the two simplest ones.
+
+A strategy owns one UAV's :class:`Belief` (map and tracks). Each step k the
+brain calls, in this order:
+
+1. ``ingest(bundle)`` for every radio bundle delivered at k (canonical
+   order: sender, then step; a duplicate may come twice);
+2. ``observe(k, own)``: the belief moves to step k and takes the UAV's own
+   record of k;
+3. ``outgoing(k, pose, mode)``: the one bundle the UAV sends at k.
+
+``belief`` is then the UAV's map and tracks at k. ``poses()`` gives the
+newest pose known of every UAV (for repulsion and allocation).
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+from agents.belief import Belief, BeliefModel
+from agents.records import ObsRecord, Pose, RadioBundle
+
+
+class Fusion(Protocol):
+    name: str
+    belief: Belief
+
+    def ingest(self, bundle: RadioBundle) -> None: ...
+
+    def observe(self, step: int, own: ObsRecord) -> list[str]:
+        """Move to ``step`` and fold ``own`` in; the ids of confirmed tracks lost."""
+        ...
+
+    def outgoing(self, step: int, pose: Pose, mode: str) -> RadioBundle: ...
+
+    def poses(self) -> dict[str, tuple[int, Pose]]:
+        """UAV id -> (step, pose) of the newest pose known, this UAV's included."""
+        ...
+
+
+class Broadcast:
+    """The chapter's scheme: each step's own record is sent once; a record
+    heard is applied when it arrives (at the belief's current step, see
+    :class:`Belief`); what is lost stays lost."""
+
+    name = "broadcast"
+
+    def __init__(self, model: BeliefModel, uav_id: str) -> None:
+        self.model, self.id = model, uav_id
+        self.belief = Belief.initial(model)
+        self._poses: dict[str, tuple[int, Pose]] = {}
+        self._heard: set[tuple[str, int]] = set()  # (origin, seq) applied: duplicates once
+        self._own: ObsRecord | None = None
+
+    def ingest(self, bundle: RadioBundle) -> None:
+        self._note_pose(bundle.sender, bundle.step, bundle.pose)
+        for rec in bundle.records:
+            if rec.origin != self.id and (rec.origin, rec.seq) not in self._heard:
+                self._heard.add((rec.origin, rec.seq))
+                self.use(rec)
+
+    def use(self, rec: ObsRecord) -> None:
+        """What a heard record does to the belief."""
+        self.belief.apply(self.model, rec)
+
+    def observe(self, step: int, own: ObsRecord) -> list[str]:
+        self._note_pose(self.id, step, own.pose)
+        lost = self.belief.advance(self.model, step)
+        self.belief.apply(self.model, own)
+        self._own = own
+        return lost
+
+    def outgoing(self, step: int, pose: Pose, mode: str) -> RadioBundle:
+        records = (self._own,) if self._own is not None and self._own.step == step else ()
+        return RadioBundle(self.id, step, pose, mode, records)
+
+    def poses(self) -> dict[str, tuple[int, Pose]]:
+        return dict(self._poses)
+
+    def _note_pose(self, uav: str, step: int, pose: Pose) -> None:
+        if step >= self._poses.get(uav, (-1, pose))[0]:
+            self._poses[uav] = (step, pose)
+
+
+class OwnOnly(Broadcast):
+    """``none``: the UAV's own observations only; peers' poses still arrive
+    (with the bundles, which carry no records) for collision avoidance."""
+
+    name = "none"
+
+    def use(self, rec: ObsRecord) -> None:
+        return None
+
+    def outgoing(self, step: int, pose: Pose, mode: str) -> RadioBundle:
+        return RadioBundle(self.id, step, pose, mode, ())
