@@ -51,6 +51,11 @@ class Aim:
     since_step: int = 0
 
 
+def own_record(uav_id: str, step: int, pose: Pose, gimbal: Gimbal, detections: np.ndarray) -> ObsRecord:
+    """A UAV's record of one step: one a step, so its sequence number is the step."""
+    return ObsRecord(uav_id, step, step, pose, gimbal, np.asarray(detections, dtype=float).reshape(-1, 2))
+
+
 class AgentBrain:
     def __init__(self, scenario: Scenario, uav_id: str, model: BeliefModel | None = None) -> None:
         self.sc = scenario
@@ -77,7 +82,6 @@ class AgentBrain:
         self.mode = "fly_to_search_area"
         self.entered_area = False
         self.aim = Aim()
-        self.seq = 0
         self.lost: list[tuple[int, str]] = []
 
     # --- the step ----------------------------------------------------------
@@ -87,8 +91,7 @@ class AgentBrain:
         for bundle in sorted(inbox, key=lambda b: (b.sender, b.step)):
             if bundle.sender != self.id:
                 self.fusion.ingest(bundle)
-        own = ObsRecord(self.id, self.seq, step, pose, gimbal, np.asarray(detections, dtype=float).reshape(-1, 2))
-        self.seq += 1
+        own = own_record(self.id, step, pose, gimbal, detections)
         self.lost += [(step, tid) for tid in self.fusion.observe(step, own)]
         command = self._decide(step, pose)
         return command, self.fusion.outgoing(step, pose, self.mode)

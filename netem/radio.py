@@ -42,10 +42,11 @@ class NetemRadio:
         bundle: RadioBundle,
         receivers: Mapping[str, tuple[float, float]],
         sent_wall_s: float | None = None,
-    ) -> None:
+    ) -> int:
         """File ``bundle`` (sent at ``step``) for each receiver netem lets it
         reach; with ``sent_wall_s`` (realtime) it is due at that wall time plus
-        the latency, else ``steps_for(latency)`` steps later."""
+        the latency, else ``steps_for(latency)`` steps later. Returns the
+        bundle's size in bytes."""
         size = bundle_size_bytes(bundle)
         t_s = step * self.dt_s
         for r in sorted(receivers):
@@ -60,6 +61,7 @@ class NetemRadio:
                     self._due[(step + steps_for(latency_s, self.dt_s), r)].append(bundle)
                 else:
                     self._due_wall.append((sent_wall_s + latency_s, r, bundle))
+        return size
 
     def deliver(self, step: int, receiver: str, now_wall_s: float | None = None) -> list[RadioBundle]:
         """Everything due to ``receiver`` at ``step`` (or by ``now_wall_s``), not

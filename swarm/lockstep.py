@@ -18,8 +18,10 @@ import time
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Protocol
 
-from agents.brain import AgentBrain
-from agents.belief import BeliefModel
+import numpy as np
+
+from agents.belief import Belief, BeliefModel
+from agents.brain import AgentBrain, own_record
 from agents.records import Command, RadioBundle
 from agents.world_model import UavObservation, World
 from netem.config import netem_config
@@ -34,7 +36,9 @@ log = logging.getLogger(__name__)
 class Radio(Protocol):
     """Carries radio bundles between UAVs (``netem.radio.NetemRadio``)."""
 
-    def send(self, step: int, bundle: RadioBundle, receivers: Mapping[str, tuple[float, float]]) -> None: ...
+    def send(self, step: int, bundle: RadioBundle, receivers: Mapping[str, tuple[float, float]]) -> int:
+        """File the bundle for its receivers; its size in bytes."""
+        ...
 
     def deliver(self, step: int, receiver: str) -> list[RadioBundle]: ...
 
@@ -42,9 +46,11 @@ class Radio(Protocol):
 class WorldSide:
     """The world and the recorder, stepped the same way by both drivers."""
 
-    def __init__(self, scenario: Scenario, runner: str) -> None:
+    def __init__(self, scenario: Scenario, runner: str, model: BeliefModel | None = None) -> None:
         self.world = World(scenario)
         self.recorder = Recorder(scenario, runner)
+        self.model = model or BeliefModel.from_scenario(scenario)
+        self.oracle = Belief.initial(self.model)  # the fold of every observation: what perfect fusion holds
 
     @property
     def step(self) -> int:
@@ -60,13 +66,18 @@ class WorldSide:
         reports: dict[str, AgentReport],
     ) -> None:
         """Record step k's truth and reports, then apply the commands: k -> k + 1."""
+        k = self.step
+        self.oracle.advance(self.model, k)
+        for uid in sorted(commands):
+            o = observations[uid]
+            self.oracle.apply(self.model, own_record(uid, k, o.pose, o.gimbal, o.detections))
         truth = Truth(
             step=self.step,
             target_xy=self.world.state.target_xy.copy(),
             uavs={uid: (o.pose.x_m, o.pose.y_m, o.pose.heading_rad) for uid, o in observations.items()},
             detected={uid: tuple(sorted({t for t in o.truth_ids if t is not None})) for uid, o in observations.items()},
         )
-        self.recorder.record(truth, reports)
+        self.recorder.record(truth, reports, self.oracle.q if self.recorder.metric_step(k) else None)
         self.world.advance(commands)
 
     def kill(self, uav_id: str) -> None:
@@ -86,11 +97,12 @@ class RunResult:
     brains: dict[str, AgentBrain]
     wall_time_s: float
     comm: LinkCounters
+    oracle_q: np.ndarray
     interrupted: bool = False
 
     def summary(self) -> dict[str, Any]:
         maps = {uid: b.belief.q for uid, b in self.brains.items()}
-        out = self.recorder.summary(self.wall_time_s, self.interrupted, maps)
+        out = self.recorder.summary(self.wall_time_s, self.interrupted, maps, self.oracle_q)
         out["comm"] = self.comm.as_dict()
         out["bad_input"] = {}  # nothing crosses a wire in process
         return out
@@ -103,8 +115,8 @@ def run_inproc(
 ) -> RunResult:
     """Run the whole mission in this process; deterministic for a scenario."""
     started = time.perf_counter()
-    side = WorldSide(scenario, "inproc")
     model = BeliefModel.from_scenario(scenario)
+    side = WorldSide(scenario, "inproc", model)
     brains = {u.id: AgentBrain(scenario, u.id, model) for u in sorted(scenario.uavs, key=lambda u: u.id)}
     radio = radio or NetemRadio(netem_config(scenario), scenario.mission.dt_s)
     interrupted = False
@@ -118,7 +130,8 @@ def run_inproc(
         interrupted = True
         log.warning("interrupted at step %d", side.step)
     comm = radio.counters if isinstance(radio, NetemRadio) else LinkCounters()
-    return RunResult(side.recorder, side.world, brains, time.perf_counter() - started, comm, interrupted)
+    wall_s = time.perf_counter() - started
+    return RunResult(side.recorder, side.world, brains, wall_s, comm, side.oracle.q, interrupted)
 
 
 def _one_step(k: int, side: WorldSide, brains: dict[str, AgentBrain], radio: Radio) -> None:
@@ -131,7 +144,8 @@ def _one_step(k: int, side: WorldSide, brains: dict[str, AgentBrain], radio: Rad
         obs = observations[uid]
         brain = brains[uid]
         cmd, bundle = brain.step(k, obs.pose, obs.gimbal, obs.detections, radio.deliver(k, uid))
-        radio.send(k, bundle, positions)
+        size = radio.send(k, bundle, positions)
         commands[uid] = cmd
-        reports[uid] = report_of(uid, k, brain.mode, brain.confirmed_tracks(), brain.belief.q)
+        with_map = side.recorder.metric_step(k)
+        reports[uid] = report_of(uid, k, brain.mode, brain.confirmed_tracks(), brain.belief.q, size, with_map)
     side.finish(observations, commands, reports)

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from swarm.core.metrics import binary_entropy_bits, ospa
+from swarm.core.metrics import binary_entropy_bits, mean_abs_difference, ospa
 from swarm.scenario import Scenario
 
 OSPA_CUTOFF_M = 100.0
@@ -44,6 +44,8 @@ class AgentReport:
     tracks: tuple[tuple[str, float, float, float], ...]  # confirmed: (id, x_m, y_m, sigma_m)
     map_crc32: str
     map_entropy_bits: float
+    radio_bytes: int = 0  # the encoded size of the radio bundle it sent at this step
+    q: np.ndarray | None = field(default=None, compare=False)  # its map, on the steps metrics are taken
 
     def as_row(self) -> dict[str, Any]:
         return {
@@ -51,6 +53,7 @@ class AgentReport:
             "tracks": [list(t) for t in self.tracks],
             "map_crc32": self.map_crc32,
             "map_entropy_bits": self.map_entropy_bits,
+            "radio_bytes": self.radio_bytes,
         }
 
 
@@ -74,13 +77,22 @@ class Recorder:
     died: dict[str, int] = field(default_factory=dict)
     _ospa: list[float] = field(default_factory=list)
     _tracked: list[float] = field(default_factory=list)
+    _bytes: list[int] = field(default_factory=list)  # radio bytes, per UAV per step
+    _disagreement: list[float] = field(default_factory=list)
+    _oracle_error: list[float] = field(default_factory=list)
     last_reports: dict[str, AgentReport] = field(default_factory=dict)
+
+    def metric_step(self, step: int) -> bool:
+        """The steps whose reports carry maps for the map metrics."""
+        return step % self.scenario.metrics.every_steps == 0
 
     @property
     def target_ids(self) -> list[str]:
         return [t.id for t in self.scenario.targets]
 
-    def record(self, truth: Truth, reports: dict[str, AgentReport]) -> None:
+    def record(self, truth: Truth, reports: dict[str, AgentReport], oracle_q: np.ndarray | None = None) -> None:
+        """Step k's truth and reports; on metric steps the reports carry maps
+        and ``oracle_q`` is the oracle's map (the fold of every observation)."""
         k = truth.step
         for uav in sorted(truth.detected):
             for tid in truth.detected[uav]:
@@ -94,8 +106,24 @@ class Recorder:
             est = np.array([[t[1], t[2]] for t in rep.tracks]).reshape(-1, 2)
             self._ospa.append(ospa(est, truth.target_xy, OSPA_CUTOFF_M, OSPA_P))
             self._tracked.append(_tracked_fraction(est, truth.target_xy))
+            self._bytes.append(rep.radio_bytes)
         self.last_reports.update(reports)
-        self.rows.append(_row(truth, reports, self.scenario.mission.dt_s))
+        row = _row(truth, reports, self.scenario.mission.dt_s)
+        maps = {u: r.q for u, r in sorted(reports.items()) if r.q is not None}
+        if maps and oracle_q is not None:
+            row["metrics"] = self._map_metrics(maps, oracle_q)
+        self.rows.append(row)
+
+    def _map_metrics(self, maps: dict[str, np.ndarray], oracle_q: np.ndarray) -> dict[str, float]:
+        qs = list(maps.values())
+        pairs = [mean_abs_difference(a, b) for i, a in enumerate(qs) for b in qs[i + 1 :]]
+        out = {
+            "map_disagreement": float(np.mean(pairs)) if pairs else 0.0,
+            "map_oracle_error": float(np.mean([mean_abs_difference(q, oracle_q) for q in qs])),
+        }
+        self._disagreement.append(out["map_disagreement"])
+        self._oracle_error.append(out["map_oracle_error"])
+        return out
 
     def stop_reached(self) -> bool:
         stop = self.scenario.mission.stop
@@ -106,9 +134,14 @@ class Recorder:
         return False
 
     def summary(
-        self, wall_time_s: float, interrupted: bool = False, final_maps: dict[str, np.ndarray] | None = None
+        self,
+        wall_time_s: float,
+        interrupted: bool = False,
+        final_maps: dict[str, np.ndarray] | None = None,
+        oracle_q: np.ndarray | None = None,
     ) -> dict[str, Any]:
-        """The summary; ``final_maps`` (each UAV's map at the end) give the agents' sha256."""
+        """The summary; ``final_maps`` (each UAV's map at the end) give the
+        agents' sha256 and, with the oracle's map, the final map error."""
         maps = final_maps or {}
         dt = self.scenario.mission.dt_s
         steps = len(self.rows)
@@ -116,6 +149,7 @@ class Recorder:
             "scenario": self.scenario.name,
             "seed": self.scenario.seed,
             "runner": self.runner,
+            "fusion": self.scenario.fusion.strategy,
             "mode": self.mode,
             "steps": steps,
             "sim_time_s": round(steps * dt, 9),
@@ -127,7 +161,7 @@ class Recorder:
             "targets": [self._target_entry(tid, dt) for tid in self.target_ids],
             "agents": [self._agent_entry(uid, maps.get(uid)) for uid in sorted(self.last_reports)],
             "died": [{"id": uid, "step": k} for uid, k in sorted(self.died.items())],
-            "metrics": self._metrics(),
+            "metrics": self._metrics(maps, oracle_q),
         }
 
     def _target_entry(self, tid: str, dt: float) -> dict[str, Any]:
@@ -143,9 +177,16 @@ class Recorder:
         digest = map_sha256(q) if q is not None else None
         return {"id": uid, "final_mode": rep.mode, "tracks": len(rep.tracks), "map_sha256": digest}
 
-    def _metrics(self) -> dict[str, Any]:
+    def _metrics(self, final_maps: dict[str, np.ndarray], oracle_q: np.ndarray | None) -> dict[str, Any]:
         reps = self.last_reports.values()
+        final_error = None
+        if final_maps and oracle_q is not None:
+            final_error = float(np.mean([mean_abs_difference(q, oracle_q) for _, q in sorted(final_maps.items())]))
         return {
+            "map_disagreement_mean": _mean(self._disagreement),
+            "map_oracle_error_mean": _mean(self._oracle_error),
+            "map_oracle_error_final": final_error,
+            "bytes_per_uav_step_median": float(np.median(self._bytes)) if self._bytes else None,
             "ospa_mean_m": float(np.mean(self._ospa)) if self._ospa else None,
             "ospa_cutoff_m": OSPA_CUTOFF_M,
             "tracked_fraction_mean": float(np.mean(self._tracked)) if self._tracked else None,
@@ -153,10 +194,18 @@ class Recorder:
         }
 
 
-def report_of(uid: str, step: int, mode: str, tracks: list[Any], q: np.ndarray) -> AgentReport:
-    """An AgentReport from a brain's state (tracks: the confirmed ``Track`` objects)."""
+def report_of(
+    uid: str, step: int, mode: str, tracks: list[Any], q: np.ndarray, radio_bytes: int, with_map: bool
+) -> AgentReport:
+    """An AgentReport from a brain's state (tracks: the confirmed ``Track``
+    objects; ``with_map``: a metric step, the map goes along)."""
     rows = tuple((t.id, float(t.x[0]), float(t.x[1]), float(t.sigma_m)) for t in tracks)
-    return AgentReport(uid, step, mode, rows, map_crc32(q), binary_entropy_bits(q))
+    q_copy = q.copy() if with_map else None
+    return AgentReport(uid, step, mode, rows, map_crc32(q), binary_entropy_bits(q), radio_bytes, q_copy)
+
+
+def _mean(xs: list[float]) -> float | None:
+    return float(np.mean(xs)) if xs else None
 
 
 def _tracked_fraction(est: np.ndarray, truth_xy: np.ndarray) -> float:

@@ -148,6 +148,7 @@ SCHEMA: dict[str, Field] = {
     "tracking.lost_sigma_m": POS,
     "tracking.imprint_min_sigma_m": POS,
     "tracking.dwell_s": NONNEG,
+    "metrics.every_steps": Field("int", 1),
     "fusion.strategy": Field("str", choices=STRATEGIES),
     "fusion.budget_bytes_per_step": Field("int", 1),
     "fusion.consensus_cells": Field("str", choices=("changed", "full")),
@@ -378,6 +379,11 @@ LINK_KEYS = tuple(f.name for f in fields(LinkSpec))
 
 
 @dataclass(frozen=True)
+class MetricsSpec:
+    every_steps: int
+
+
+@dataclass(frozen=True)
 class FusionSpec:
     strategy: str
     budget_bytes_per_step: int
@@ -397,6 +403,7 @@ class Scenario:
     guidance: GuidanceSpec
     tracking: TrackingSpec
     fusion: FusionSpec
+    metrics: MetricsSpec
     network: NetworkSpec = NetworkSpec()
 
     def with_overrides(self, *items: str) -> Scenario:

@@ -12,19 +12,21 @@ Floats travel as float64, so values survive the trip bit for bit.
 from __future__ import annotations
 
 import math
+import zlib
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import msgpack
 import numpy as np
 
-from agents.records import Command, Gimbal, ObsRecord, Pose, RadioBundle
+from agents.records import Command, Gimbal, MapCells, ObsRecord, Pose, RadioBundle
 from swarm.recorder import AgentReport
 
 VERSION = 1
 MAX_BYTES = 1 << 20  # 1 MiB; a final map message may be larger, see MAX_FINAL_BYTES
 MAX_FINAL_BYTES = 64 << 20
 MAX_ITEMS = 10_000
+MAX_CELLS = 1 << 24  # 4096 x 4096
 
 
 class WireError(ValueError):
@@ -83,6 +85,18 @@ def _record(r: ObsRecord) -> dict[str, Any]:
     return {"o": r.origin, "q": r.seq, "s": r.step, "p": _pose(r.pose), "g": _gimbal(r.gimbal), "d": _points(r.detections)}
 
 
+def _map(q: np.ndarray) -> dict[str, Any]:
+    """A map as bytes: zlib-compressed little-endian float64 (mostly 0.5: compresses well)."""
+    a = np.ascontiguousarray(q, dtype="<f8")
+    return {"sh": list(a.shape), "z": zlib.compress(a.tobytes(), 1)}
+
+
+def _cells(c: MapCells) -> dict[str, Any]:
+    idx = np.ascontiguousarray(c.index, dtype="<i8").tobytes()
+    val = np.ascontiguousarray(c.log_odds, dtype="<f8").tobytes()
+    return {"sh": list(c.shape), "i": zlib.compress(idx, 1), "v": zlib.compress(val, 1)}
+
+
 def _pack(kind: str, body: dict[str, Any]) -> bytes:
     return msgpack.packb({"v": VERSION, "k": kind, **body}, use_bin_type=True)
 
@@ -95,11 +109,18 @@ def encode_obs(m: ObsMessage) -> bytes:
 def encode_cmd(m: CmdMessage) -> bytes:
     c, r = m.command, m.report
     report = {"m": r.mode, "t": [list(t) for t in r.tracks], "h": r.map_crc32, "e": r.map_entropy_bits}
+    report["b"] = r.radio_bytes
+    if r.q is not None:
+        report["q"] = _map(r.q)
     return _pack("cmd", {"u": c.uav, "s": c.step, "c": [c.heading_rad, c.pan_rad, c.tilt_rad], "r": report})
 
 
 def encode_radio(b: RadioBundle, sent_wall_s: float = 0.0) -> bytes:
     body = {"u": b.sender, "s": b.step, "p": _pose(b.pose), "m": b.mode, "r": [_record(r) for r in b.records]}
+    if b.digest:
+        body["dg"] = [[o, int(n)] for o, n in b.digest]
+    if b.cells is not None:
+        body["mc"] = _cells(b.cells)
     return _pack("radio", {**body, "w": float(sent_wall_s)})
 
 
@@ -108,8 +129,7 @@ def encode_ctl(m: CtlMessage) -> bytes:
 
 
 def encode_final(m: FinalMessage) -> bytes:
-    q = np.ascontiguousarray(m.q, dtype="<f8")
-    body = {"u": m.uav, "s": m.step, "shape": list(q.shape), "q": q.tobytes(), "bad": m.bad_input}
+    body = {"u": m.uav, "s": m.step, "q": _map(m.q), "bad": m.bad_input}
     return _pack("final", {**body, "st": {k: float(v) for k, v in m.stats.items()}, "c": m.comm})
 
 
@@ -196,13 +216,70 @@ def _dcmd(m: dict[str, Any]) -> CmdMessage:
     tracks = tuple(
         (_str(t[0], "track id"), *_vec(t[1:], "track", 3)) for t in (_list(x, "track", 4) for x in _list(r["t"], "tracks"))
     )
-    report = AgentReport(uav, step, _str(r["m"], "mode"), tracks, _str(r["h"], "digest"), _num(r["e"], "entropy"))
+    q = _dmap(r["q"]) if "q" in r else None
+    report = AgentReport(
+        uav, step, _str(r["m"], "mode"), tracks, _str(r["h"], "digest"), _num(r["e"], "entropy"), _int(r["b"], "bytes"), q
+    )
     return CmdMessage(Command(uav, step, heading, pan, tilt), report)
+
+
+def _unzip(raw: Any, n_bytes: int, what: str) -> bytes:
+    if not isinstance(raw, bytes):
+        raise WireError("schema", f"{what}: expected bytes")
+    try:
+        out = zlib.decompressobj().decompress(raw, n_bytes + 1)
+    except zlib.error:
+        raise WireError("undecodable", f"{what}: not zlib") from None
+    if len(out) != n_bytes:
+        raise WireError("schema", f"{what}: wrong byte count")
+    return out
+
+
+def _shape(x: Any) -> tuple[int, int]:
+    ny, nx = (_int(n, "shape", 1) for n in _list(x, "shape", 2))
+    if ny * nx > MAX_CELLS:
+        raise WireError("oversize", f"map of {ny} x {nx} cells")
+    return ny, nx
+
+
+def _dmap(x: Any) -> np.ndarray:
+    if not isinstance(x, dict):
+        raise WireError("schema", "map: expected a map")
+    shape = _shape(x["sh"])
+    q = np.frombuffer(_unzip(x["z"], 8 * shape[0] * shape[1], "map"), dtype="<f8").reshape(shape).astype(np.float64)
+    if not np.all(np.isfinite(q)):
+        raise WireError("nonfinite", "map")
+    return q
+
+
+def _dcells(x: Any) -> MapCells:
+    if not isinstance(x, dict):
+        raise WireError("schema", "cells: expected a map")
+    shape = _shape(x["sh"])
+    if not isinstance(x["i"], bytes):
+        raise WireError("schema", "cell index: expected bytes")
+    try:  # at most one index per cell: a bound on what decompression may produce
+        raw = zlib.decompressobj().decompress(x["i"], 8 * shape[0] * shape[1] + 1)
+    except zlib.error:
+        raise WireError("undecodable", "cell index: not zlib") from None
+    if len(raw) % 8 or len(raw) > 8 * shape[0] * shape[1]:
+        raise WireError("schema", "cell index: wrong byte count")
+    index = np.frombuffer(raw, dtype="<i8").astype(np.int64)
+    n = len(index)
+    values = np.frombuffer(_unzip(x["v"], 8 * n, "cell values"), dtype="<f8").astype(np.float64)
+    if np.any((index < 0) | (index >= shape[0] * shape[1])):
+        raise WireError("schema", "cells: index out of the map")
+    if not np.all(np.isfinite(values)):
+        raise WireError("nonfinite", "cells")
+    return MapCells(shape, index, values)
 
 
 def _dradio(m: dict[str, Any]) -> tuple[RadioBundle, float]:
     records = tuple(_drecord(r) for r in _list(m["r"], "records"))
-    bundle = RadioBundle(_str(m["u"], "sender"), _int(m["s"], "step"), _dpose(m["p"]), _str(m["m"], "mode"), records)
+    digest = tuple((_str(d[0], "origin"), _int(d[1], "seq", -1)) for d in (_list(x, "digest", 2) for x in _list(m.get("dg", []), "digest")))
+    cells = _dcells(m["mc"]) if "mc" in m else None
+    sender, step, pose, mode = _str(m["u"], "sender"), _int(m["s"], "step"), _dpose(m["p"]), _str(m["m"], "mode")
+    bundle = RadioBundle(sender, step, pose, mode, records, digest, cells)
     return bundle, _num(m.get("w", 0.0), "sent time")
 
 
@@ -211,13 +288,7 @@ def _dctl(m: dict[str, Any]) -> CtlMessage:
 
 
 def _dfinal(m: dict[str, Any]) -> FinalMessage:
-    shape = tuple(_int(n, "shape", 1) for n in _list(m["shape"], "shape", 2))
-    raw = m["q"]
-    if not isinstance(raw, bytes) or len(raw) != 8 * shape[0] * shape[1]:
-        raise WireError("schema", "map: wrong byte count")
-    q = np.frombuffer(raw, dtype="<f8").reshape(shape).astype(np.float64)
-    if not np.all(np.isfinite(q)):
-        raise WireError("nonfinite", "map")
+    q = _dmap(m["q"])
     bad = m.get("bad", {})
     if not isinstance(bad, dict):
         raise WireError("schema", "bad-input counts: expected a map")

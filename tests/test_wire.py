@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import struct
+import zlib
 import time
 from typing import Any, Callable
 
@@ -12,7 +13,7 @@ import msgpack
 import numpy as np
 import pytest
 
-from agents.records import Command, Gimbal, ObsRecord, Pose, RadioBundle
+from agents.records import Command, Gimbal, MapCells, ObsRecord, Pose, RadioBundle
 from swarm import wire
 from swarm.recorder import AgentReport
 
@@ -154,9 +155,9 @@ def test_final_round_trip() -> None:
 
 def test_a_10_mb_final_map_is_not_oversize() -> None:
     """The final map may be larger than the other kinds' 1 MiB limit."""
-    m = wire.FinalMessage("uav-1", 3, RNG.uniform(0, 1, (1000, 1250)), {}, {})
+    m = wire.FinalMessage("uav-1", 3, RNG.uniform(0, 1, (1000, 1250)), {}, {})  # random: compresses little
     payload = wire.encode_final(m)
-    assert len(payload) > 10_000_000
+    assert len(payload) > 8_000_000 > wire.MAX_BYTES
     assert wire.decode("final", payload).q.tobytes() == m.q.tobytes()
 
 
@@ -176,6 +177,12 @@ def mutate(payload: bytes, change: Callable[[dict[str, Any]], Any]) -> bytes:
     m = msgpack.unpackb(payload, raw=False)
     change(m)
     return msgpack.packb(m, use_bin_type=True)
+
+
+def _poisoned_map(z: bytes, x: float) -> bytes:
+    """A compressed map with its second cell replaced by ``x``."""
+    raw = zlib.decompress(z)
+    return zlib.compress(raw[:8] + struct.pack("<d", x) + raw[16:])
 
 
 def setitem(path: tuple[Any, ...], value: Any) -> Callable[[dict[str, Any]], None]:
@@ -228,7 +235,7 @@ CASES: list[tuple[str, str, bytes, str]] = [
     *[(f"missing-record-{f}-radio", "radio", mutate(RADIO, delitem("r", 1, f)), "schema")
       for f in ("o", "q", "s", "p", "g", "d")],
     *[(f"missing-{f}-ctl", "ctl", mutate(CTL, delitem(f)), "schema") for f in ("o", "s")],
-    *[(f"missing-{f}-final", "final", mutate(FINAL, delitem(f)), "schema") for f in ("u", "s", "shape", "q")],
+    *[(f"missing-{f}-final", "final", mutate(FINAL, delitem(f)), "schema") for f in ("u", "s", "q")],
     ("string-in-pose", "obs", mutate(OBS, setitem(("p", 1), "1.0")), "schema"),
     ("string-in-command", "cmd", mutate(CMD, setitem(("c", 0), "north")), "schema"),
     ("string-in-entropy", "cmd", mutate(CMD, setitem(("r", "e"), "0.5")), "schema"),
@@ -255,16 +262,18 @@ CASES: list[tuple[str, str, bytes, str]] = [
     ("empty-uav-name", "obs", mutate(OBS, setitem(("u",), "")), "schema"),
     ("long-uav-name", "cmd", mutate(CMD, setitem(("u",), "u" * 129)), "schema"),
     ("live-not-list", "obs", mutate(OBS, setitem(("l",), "uav-1")), "schema"),
-    ("final-wrong-byte-count", "final", mutate(FINAL, setitem(("shape",), [7, 6])), "schema"),
-    ("final-truncated-map", "final", mutate(FINAL, lambda m: m.update(q=m["q"][:-8])), "schema"),
+    ("final-wrong-byte-count", "final", mutate(FINAL, setitem(("q", "sh"), [7, 6])), "schema"),
+    ("final-truncated-map", "final", mutate(FINAL, lambda m: m["q"].update(z=m["q"]["z"][:-8])), "schema"),
+    ("final-map-not-zlib", "final", mutate(FINAL, setitem(("q", "z"), b"not zlib at all")), "undecodable"),
     ("final-map-as-list", "final", mutate(FINAL, setitem(("q",), [0.5] * 35)), "schema"),
-    ("final-shape-of-3", "final", mutate(FINAL, setitem(("shape",), [7, 5, 1])), "schema"),
-    ("final-zero-shape", "final", mutate(FINAL, setitem(("shape",), [0, 5])), "schema"),
+    ("final-shape-of-3", "final", mutate(FINAL, setitem(("q", "sh"), [7, 5, 1])), "schema"),
+    ("final-zero-shape", "final", mutate(FINAL, setitem(("q", "sh"), [0, 5])), "schema"),
+    ("final-huge-shape", "final", mutate(FINAL, setitem(("q", "sh"), [1 << 20, 1 << 20])), "oversize"),
     ("final-bad-counts-map", "final", mutate(FINAL, setitem(("bad",), [1, 2])), "schema"),
     ("final-bad-count-value", "final", mutate(FINAL, setitem(("bad", "obs/stale"), "many")), "schema"),
     ("final-stat-string", "final", mutate(FINAL, setitem(("st", "p"), "fast")), "schema"),
     ("final-nan-in-map", "final",
-     mutate(FINAL, lambda m: m.update(q=np.full((7, 5), np.nan).astype("<f8").tobytes())), "nonfinite"),
+     mutate(FINAL, setitem(("q", "z"), zlib.compress(np.full((7, 5), np.nan).astype("<f8").tobytes()))), "nonfinite"),
     ("final-nan-stat", "final", mutate(FINAL, setitem(("st", "p"), NAN)), "nonfinite"),
     ("radio-nan-sent-time", "radio", mutate(RADIO, setitem(("w",), NAN)), "nonfinite"),
 ]
@@ -279,8 +288,8 @@ for name, x in [("nan", NAN), ("+inf", INF), ("-inf", -INF)]:
         (f"{name}-in-track", "cmd", mutate(CMD, setitem(("r", "t", 1, 3), x)), "nonfinite"),
         (f"{name}-in-command", "cmd", mutate(CMD, setitem(("c", 1), x)), "nonfinite"),
         (f"{name}-in-entropy", "cmd", mutate(CMD, setitem(("r", "e"), x)), "nonfinite"),
-        (f"{name}-in-final-map", "final",
-         mutate(FINAL, lambda m, x=x: m.update(q=m["q"][:8] + struct.pack("<d", x) + m["q"][16:])), "nonfinite"),
+        (f"{name}-in-final-map", "final", mutate(FINAL, lambda m, x=x: m["q"].update(z=_poisoned_map(m["q"]["z"], x))),
+         "nonfinite"),
     ]
 
 
@@ -293,7 +302,7 @@ def test_bad_input_is_refused_with_its_cause(name: str, kind: str, payload: byte
 
 
 def test_the_table_covers_every_cause_and_kind() -> None:
-    assert {c[3] for c in CASES} == {"undecodable", "version", "schema", "nonfinite"}  # "oversize": below
+    assert {c[3] for c in CASES} == {"undecodable", "version", "schema", "nonfinite", "oversize"}
     assert {c[1] for c in CASES} == set(VALID)
 
 
@@ -378,3 +387,29 @@ def test_the_finite_check_is_on_values_not_on_their_spelling() -> None:
     got = wire.decode("obs", wire.encode_obs(wire.ObsMessage("u", 0, p, Gimbal(0.0, 0.0), np.zeros((0, 2)), ())))
     assert_pose(got.pose, p)
     assert math.isfinite(got.pose.x_m)
+
+
+def test_a_bundle_with_a_digest_and_map_cells_round_trips() -> None:
+    cells = MapCells((76, 128), np.array([0, 5, 9727], dtype=np.int64), np.array([-13.8, 0.1 + 0.2, 2.5]))
+    b = RadioBundle("uav-1", 9, Pose(1.0, 2.0, 150.0, 0.5), "global_search", (), (("uav-1", 9), ("uav-2", -1)), cells)
+    got, _ = wire.decode("radio", wire.encode_radio(b, 1.5))
+    assert got.digest == b.digest
+    assert got.cells is not None and got.cells.shape == (76, 128)
+    assert np.array_equal(got.cells.index, cells.index) and got.cells.log_odds.tobytes() == cells.log_odds.tobytes()
+
+
+def test_cells_outside_the_map_are_refused() -> None:
+    cells = MapCells((2, 2), np.array([4], dtype=np.int64), np.array([1.0]))
+    b = RadioBundle("uav-1", 9, Pose(1.0, 2.0, 150.0, 0.5), "global_search", (), (), cells)
+    with pytest.raises(wire.WireError) as err:
+        wire.decode("radio", wire.encode_radio(b))
+    assert err.value.cause == "schema"
+
+
+def test_a_report_carries_its_map_on_metric_steps() -> None:
+    q = np.full((76, 128), 0.5)
+    q[3, 4] = 0.1 + 0.2
+    report = AgentReport("uav-1", 10, "global_search", (), "00000000", 1.0, 412, q)
+    got = wire.decode("cmd", wire.encode_cmd(wire.CmdMessage(Command("uav-1", 10, 0.0, 0.0, 0.0), report)))
+    assert got.report.radio_bytes == 412 and got.report.q is not None
+    assert got.report.q.tobytes() == q.tobytes()

@@ -219,12 +219,15 @@ class Tracker:
         return float(y @ np.linalg.solve(S, y)) <= self.params.merge_chi2
 
     def mahalanobis2(self, tracks: list[Track], z: np.ndarray) -> np.ndarray:
-        """(n_tracks, n_detections) squared Mahalanobis distances y' S^-1 y."""
+        """(n_tracks, n_detections) squared Mahalanobis distances y' S^-1 y,
+        with S = C P- C' + R, the 2 x 2 inverse written out."""
         d2 = np.empty((len(tracks), len(z)))
+        r = self.params.meas_sigma_m**2
         for i, track in enumerate(tracks):
             y = z - track.x[:2]  # innovations z - C x-, one per row
-            S = self.C @ track.P @ self.C.T + self.R  # S = C P- C' + R
-            d2[i] = np.einsum("nj,nj->n", y, np.linalg.solve(S, y.T).T)
+            a, b, c = track.P[0, 0] + r, track.P[0, 1], track.P[1, 1] + r  # S = C P- C' + R
+            det = a * c - b * b
+            d2[i] = (c * y[:, 0] ** 2 - 2.0 * b * y[:, 0] * y[:, 1] + a * y[:, 1] ** 2) / det
         return d2
 
     def _correct(self, track: Track, z: np.ndarray, step: int) -> None:

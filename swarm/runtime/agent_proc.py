@@ -168,8 +168,12 @@ class Agent:
         self._file()
         inbox = self.radio.deliver(k, self.id, time.time() if self.mode == "realtime" else None)
         cmd, bundle = self.brain.step(k, obs.pose, obs.gimbal, obs.detections, inbox)
-        report = report_of(self.id, k, self.brain.mode, self.brain.confirmed_tracks(), self.brain.belief.q)
-        self.bus.put(keys.radio(self.run, self.id), wire.encode_radio(bundle, time.time()))
+        radio = wire.encode_radio(bundle, time.time())
+        with_map = k % self.sc.metrics.every_steps == 0
+        report = report_of(
+            self.id, k, self.brain.mode, self.brain.confirmed_tracks(), self.brain.belief.q, len(radio), with_map
+        )
+        self.bus.put(keys.radio(self.run, self.id), radio)
         self.bus.put(keys.cmd(self.run, self.id), wire.encode_cmd(wire.CmdMessage(cmd, report)))
         self.step = k
         self.busy_s += time.perf_counter() - t0

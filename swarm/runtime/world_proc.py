@@ -212,7 +212,8 @@ class WorldProcess:
 
     def _write(self, wall_s: float) -> None:
         rec = self.side.recorder
-        summary = rec.summary(wall_s, self.interrupted, {u: f.q for u, f in self.finals.items()})
+        finals = {u: f.q for u, f in self.finals.items()}
+        summary = rec.summary(wall_s, self.interrupted, finals, self.side.oracle.q)
         bad = dict(self.bad.counts)
         for f in self.finals.values():
             for name, n in f.bad_input.items():
