@@ -1,0 +1,245 @@
+"""The scenario as frozen values: what :mod:`swarm.scenario` builds from TOML.
+
+Units are in the field names; sequences are tuples. The schema (types,
+bounds) and the default values live in :mod:`swarm.scenario` and
+``default_scenario.toml``.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+Vec2 = tuple[float, float]
+
+@dataclass(frozen=True)
+class Mission:
+    size_m: Vec2
+    cell_m: float
+    dt_s: float
+    duration_s: float
+    stop: str
+    target_max_speed_mps: float
+    flying_zone_min_m: Vec2
+    flying_zone_max_m: Vec2
+
+    @property
+    def steps(self) -> int:
+        return round(self.duration_s / self.dt_s)
+
+
+@dataclass(frozen=True)
+class SearchArea:
+    kind: str
+    center_m: Vec2 | None = None
+    radius_m: float | None = None
+    min_m: Vec2 | None = None
+    max_m: Vec2 | None = None
+
+    def _circle(self) -> tuple[float, float, float]:
+        assert self.center_m is not None and self.radius_m is not None, "not a circle"
+        return self.center_m[0], self.center_m[1], self.radius_m
+
+    def _rect(self) -> tuple[Vec2, Vec2]:
+        assert self.min_m is not None and self.max_m is not None, "not a rect"
+        return self.min_m, self.max_m
+
+    def contains(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Which points lie in the area, boundary included (boolean array)."""
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        if self.kind == "circle":
+            cx, cy, r = self._circle()
+            return (x - cx) ** 2 + (y - cy) ** 2 <= r * r
+        (x0, y0), (x1, y1) = self._rect()
+        return (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
+
+    def distance_inside(self, x: float, y: float) -> float:
+        """Signed distance to the boundary: positive inside, negative outside."""
+        if self.kind == "circle":
+            cx, cy, r = self._circle()
+            return r - math.hypot(x - cx, y - cy)
+        (x0, y0), (x1, y1) = self._rect()
+        dx, dy = max(x0 - x, x - x1), max(y0 - y, y - y1)  # > 0 past an edge
+        return -max(dx, dy) if dx <= 0 and dy <= 0 else -math.hypot(max(dx, 0), max(dy, 0))
+
+    def nearest_point(self, x: float, y: float) -> Vec2:
+        """The area's nearest point to (x, y): the point itself if inside."""
+        if self.kind == "circle":
+            cx, cy, r = self._circle()
+            d = math.hypot(x - cx, y - cy)
+            return (x, y) if d <= r else (cx + r * (x - cx) / d, cy + r * (y - cy) / d)
+        (x0, y0), (x1, y1) = self._rect()
+        return (min(max(x, x0), x1), min(max(y, y0), y1))
+
+    @property
+    def area_m2(self) -> float:
+        if self.kind == "circle":
+            return math.pi * self._circle()[2] ** 2
+        (x0, y0), (x1, y1) = self._rect()
+        return (x1 - x0) * (y1 - y0)
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    fov_deg: float
+    range_m: float
+    slew_dps: float
+    max_tilt_deg: float
+
+
+@dataclass(frozen=True)
+class UavSpec:
+    id: str
+    position_m: Vec2
+    heading_deg: float
+    altitude_m: float
+    speed_mps: float
+    min_turn_radius_m: float
+    camera: CameraSpec
+
+    @property
+    def max_turn_rate_rps(self) -> float:
+        return self.speed_mps / self.min_turn_radius_m
+
+
+@dataclass(frozen=True)
+class TargetSpec:
+    id: str
+    position_m: Vec2
+    velocity_mps: Vec2
+    motion: str
+    accel_sigma_mps2: float
+    velocity_tau_s: float
+    max_speed_mps: float
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    alpha: float
+    beta: float
+    position_sigma_m: float
+
+
+@dataclass(frozen=True)
+class GuidanceSpec:
+    weights: tuple[float, float, float, float]
+    segment_width_deg: float
+    lookahead_s: float
+    uav_comfort_m: float
+    boundary_comfort_m: float
+
+
+@dataclass(frozen=True)
+class TrackingSpec:
+    accel_psd_m2ps3: float
+    gate_chi2: float
+    confirm_hits: int
+    confirm_window: int
+    lost_sigma_m: float
+    imprint_min_sigma_m: float
+    dwell_s: float
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    """Link parameters given in the scenario; None: take the profile's (or the network's) value."""
+
+    range_m: float | None = None
+    range_soft_m: float | None = None
+    loss: float | None = None
+    burst_enter: float | None = None
+    burst_leave: float | None = None
+    burst_loss_good: float | None = None
+    burst_loss_bad: float | None = None
+    delay_s: float | None = None
+    jitter_s: float | None = None
+    jitter: str | None = None
+    duplicate: float | None = None
+    bandwidth_Bps: float | None = None
+    queue_bytes: float | None = None
+
+    def given(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(LinkSpec) if getattr(self, f.name) is not None}
+
+
+@dataclass(frozen=True)
+class PairLinkSpec(LinkSpec):
+    a: str | None = None
+    b: str | None = None
+
+    def given(self) -> dict[str, Any]:
+        out = super().given()
+        out.pop("a", None), out.pop("b", None)
+        return out
+
+
+@dataclass(frozen=True)
+class PartitionSpec:
+    start_s: float
+    end_s: float
+    a: tuple[str, ...]
+    b: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class OutageSpec:
+    start_s: float
+    end_s: float
+    uav: str
+
+
+@dataclass(frozen=True)
+class NetworkSpec(LinkSpec):
+    profile: str = "ideal"
+    links: tuple[PairLinkSpec, ...] = ()
+    partitions: tuple[PartitionSpec, ...] = ()
+    outages: tuple[OutageSpec, ...] = ()
+
+    def given(self) -> dict[str, Any]:
+        return {k: v for k, v in super().given().items() if k in LINK_KEYS}
+
+
+LINK_KEYS = tuple(f.name for f in fields(LinkSpec))
+
+
+@dataclass(frozen=True)
+class MetricsSpec:
+    every_steps: int
+
+
+@dataclass(frozen=True)
+class FusionSpec:
+    strategy: str
+    budget_bytes_per_step: int
+    consensus_cells: str
+    consensus_full_every: int
+
+
+@dataclass(frozen=True)
+class Scenario:
+    seed: int
+    name: str
+    mission: Mission
+    search_areas: tuple[SearchArea, ...]
+    uavs: tuple[UavSpec, ...]
+    targets: tuple[TargetSpec, ...]
+    sensor: SensorSpec
+    guidance: GuidanceSpec
+    tracking: TrackingSpec
+    fusion: FusionSpec
+    metrics: MetricsSpec
+    network: NetworkSpec = NetworkSpec()
+
+    def with_overrides(self, *items: str) -> "Scenario":
+        """This scenario with overrides applied. It is already resolved, so
+        ``uav_defaults.*`` and ``target_defaults.*`` overrides change nothing."""
+        from swarm.scenario import apply_override, from_dict, to_toml
+
+        raw = tomllib.loads(to_toml(self))
+        for item in items:
+            apply_override(raw, item)
+        return from_dict(raw)
