@@ -108,6 +108,11 @@ class Belief:
     def apply(self, model: BeliefModel, rec: ObsRecord) -> list[str]:
         """Fold one record in; return the ids of the tracks it updated."""
         probmap.bayes_no_detection(self.q, model.footprint(rec), model.alpha, model.beta)
+        return self.apply_tracks(model, rec)
+
+    def apply_tracks(self, model: BeliefModel, rec: ObsRecord) -> list[str]:
+        """The tracker half of :meth:`apply`: detections associated, updated,
+        initiated; each updated track imprinted on the map."""
         if len(rec.detections) == 0:
             return []
         updated = model.tracker.update(self.tracks, self.step, rec.detections, rec.origin)

@@ -56,6 +56,7 @@ class MapCells:
     shape: tuple[int, int]
     index: np.ndarray
     log_odds: np.ndarray
+    degree: int = -1  # consensus: the neighbours the sender averaged with at this step (-1: unknown)
 
 
 @dataclass(frozen=True, eq=False)

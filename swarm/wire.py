@@ -94,7 +94,7 @@ def _map(q: np.ndarray) -> dict[str, Any]:
 def _cells(c: MapCells) -> dict[str, Any]:
     idx = np.ascontiguousarray(c.index, dtype="<i8").tobytes()
     val = np.ascontiguousarray(c.log_odds, dtype="<f8").tobytes()
-    return {"sh": list(c.shape), "i": zlib.compress(idx, 1), "v": zlib.compress(val, 1)}
+    return {"sh": list(c.shape), "i": zlib.compress(idx, 1), "v": zlib.compress(val, 1), "d": int(c.degree)}
 
 
 def _pack(kind: str, body: dict[str, Any]) -> bytes:
@@ -271,7 +271,7 @@ def _dcells(x: Any) -> MapCells:
         raise WireError("schema", "cells: index out of the map")
     if not np.all(np.isfinite(values)):
         raise WireError("nonfinite", "cells")
-    return MapCells(shape, index, values)
+    return MapCells(shape, index, values, _int(x.get("d", -1), "cells degree", -1))
 
 
 def _dradio(m: dict[str, Any]) -> tuple[RadioBundle, float]:

@@ -9,7 +9,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PURE = sorted(
-    [*ROOT.glob("swarm/core/*.py"), *ROOT.glob("netem/*.py")]
+    [*ROOT.glob("swarm/core/*.py"), *ROOT.glob("netem/*.py"), *ROOT.glob("agents/fusion/*.py")]
     + [ROOT / "agents" / n for n in ("records.py", "belief.py", "brain.py", "world_model.py")]
     + [ROOT / "swarm" / "recorder.py"]
 )
