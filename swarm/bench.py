@@ -23,7 +23,12 @@ noisy. Keys (later work adds its own):
 - ``netem_decision_us``: one link decision of the ``contested`` profile
   (every impairment on); ``netem_decision_ideal_us`` with every one off;
 - ``netem_on_vs_off_wall_ratio``: the default mission in process with the
-  ``lossy`` profile over the same with ``ideal`` links.
+  ``lossy`` profile over the same with ``ideal`` links;
+- ``replay_late_record_ms``: the ``replay`` strategy folding in a record 60
+  steps late (the step that takes it, rollback and replay included) on the
+  chapter's grid;
+- ``replay_bytes_per_uav_step_median`` / ``consensus_bytes_per_uav_step_median``:
+  radio bytes per UAV per step on the default mission with 30 % loss.
 """
 
 from __future__ import annotations
@@ -157,6 +162,39 @@ def bench_netem(sc: scn.Scenario, quick: bool) -> dict[str, float]:
     return out
 
 
+def bench_fusion(sc: scn.Scenario) -> dict[str, float]:
+    from agents.belief import BeliefModel
+    from agents.brain import own_record
+    from agents.fusion.replay import Replay
+    from agents.records import Gimbal, Pose, RadioBundle
+    from swarm.lockstep import run_inproc
+
+    model = BeliefModel.from_scenario(sc)
+    ids = [u.id for u in sc.uavs]
+    me, peer = Replay(model, ids[0], ids), Replay(model, ids[1], ids)
+    rng = rng_for(sc.seed, "bench", "replay")
+    late = None
+    for k in range(101):
+        for uav, y in ((me, 600.0), (peer, 900.0)):
+            pose = Pose(300.0 + 6.0 * k, y, 150.0, 0.0)
+            dets = rng.normal([320.0 + 6.0 * k, y], 3.0, size=(1, 2))
+            uav.observe(k, own_record(uav.id, k, pose, Gimbal(0.0, 0.0), dets))
+        bundle = peer.outgoing(k, Pose(300.0 + 6.0 * k, 900.0, 150.0, 0.0), "global_search")
+        if k == 40:
+            late = bundle  # held back: it arrives 60 steps late
+        elif k < 100:
+            me.ingest(bundle)
+    assert late is not None
+    me.ingest(late)
+    t0 = time.perf_counter()
+    me.observe(101, own_record(me.id, 101, Pose(906.0, 600.0, 150.0, 0.0), Gimbal(0.0, 0.0), np.zeros((0, 2))))
+    out = {"replay_late_record_ms": (time.perf_counter() - t0) * 1e3}
+    for name in ("replay", "consensus"):
+        lossy = scn.load(None, [f"fusion.strategy={name}", "network.loss=0.3"])
+        out[f"{name}_bytes_per_uav_step_median"] = run_inproc(lossy).summary()["metrics"]["bytes_per_uav_step_median"]
+    return out
+
+
 def run_bench(quick: bool = False) -> dict[str, Any]:
     sc = scn.load(None)
     out: dict[str, Any] = {}
@@ -164,4 +202,5 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
     out.update(bench_mission(sc))
     out.update(bench_zenoh(sc, out["mission_wall_s"]))
     out.update(bench_netem(sc, quick))
+    out.update(bench_fusion(sc))
     return {k: (round(v, 9) if isinstance(v, float) else v) for k, v in out.items()}
