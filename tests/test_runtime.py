@@ -40,8 +40,10 @@ def _comparable(summary: dict[str, Any]) -> dict[str, Any]:
         (3, []),
         (1, ["network.profile=contested"]),
         (2, ["network.loss=0.3", "network.range_m=600", "network.delay_s=1.0", "network.jitter_s=2.0"]),
+        (1, ["fusion.strategy=consensus", "network.profile=lossy", "mission.duration_s=90"]),
+        (1, ["fusion.strategy=none", "network.profile=lossy", "mission.duration_s=90"]),
     ],
-    ids=["seed1", "seed2", "seed3", "contested", "lossy-delayed"],
+    ids=["seed1", "seed2", "seed3", "contested", "lossy-delayed", "consensus-lossy", "none-lossy"],
 )
 async def test_zenoh_lockstep_gives_the_inproc_bits(seed: int, network: list[str], tmp_path: Path) -> None:
     sc = scn.load(None, [f"seed={seed}", *network])
@@ -59,7 +61,7 @@ async def test_zenoh_lockstep_gives_the_inproc_bits(seed: int, network: list[str
     assert summary["bad_input"] == {}
     assert set(summary["runtime"]["agent_busy_s"]) == {"uav-1", "uav-2"}  # every final map arrived
     assert summary["comm"]["sent"] == 2 * sc.mission.steps  # netem's decisions, counted per receiver
-    if network:
+    if any(x.startswith("network.") for x in network):
         assert summary["comm"]["delivered"] < summary["comm"]["sent"]
 
 
