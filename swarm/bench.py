@@ -180,12 +180,14 @@ def bench_fusion(sc: scn.Scenario) -> dict[str, float]:
             dets = rng.normal([320.0 + 6.0 * k, y], 3.0, size=(1, 2))
             uav.observe(k, own_record(uav.id, k, pose, Gimbal(0.0, 0.0), dets))
         bundle = peer.outgoing(k, Pose(300.0 + 6.0 * k, 900.0, 150.0, 0.0), "global_search")
-        if k == 40:
-            late = bundle  # held back: it arrives 60 steps late
-        elif k < 100:
-            me.ingest(bundle)
+        # the peer's record of step 40 is held back (from every bundle that
+        # would relay it) and arrives 60 steps late
+        late = late or next((r for r in bundle.records if r.step == 40), None)
+        kept = tuple(r for r in bundle.records if r.step != 40)
+        if k < 100:
+            me.ingest(RadioBundle(bundle.sender, k, bundle.pose, bundle.mode, kept, bundle.digest))
     assert late is not None
-    me.ingest(late)
+    me.ingest(RadioBundle(peer.id, 100, late.pose, "global_search", (late,)))
     t0 = time.perf_counter()
     me.observe(101, own_record(me.id, 101, Pose(906.0, 600.0, 150.0, 0.0), Gimbal(0.0, 0.0), np.zeros((0, 2))))
     out = {"replay_late_record_ms": (time.perf_counter() - t0) * 1e3}

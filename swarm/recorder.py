@@ -43,7 +43,7 @@ class AgentReport:
     mode: str
     tracks: tuple[tuple[str, float, float, float], ...]  # confirmed: (id, x_m, y_m, sigma_m)
     map_crc32: str
-    map_entropy_bits: float
+    map_entropy_bits: float | None  # on the steps metrics are taken (None between them)
     radio_bytes: int = 0  # the encoded size of the radio bundle it sent at this step
     q: np.ndarray | None = field(default=None, compare=False)  # its map, on the steps metrics are taken
 
@@ -190,7 +190,7 @@ class Recorder:
             "ospa_mean_m": float(np.mean(self._ospa)) if self._ospa else None,
             "ospa_cutoff_m": OSPA_CUTOFF_M,
             "tracked_fraction_mean": float(np.mean(self._tracked)) if self._tracked else None,
-            "map_entropy_final": float(np.mean([r.map_entropy_bits for r in reps])) if reps else None,
+            "map_entropy_final": _final_entropy(final_maps, reps),
         }
 
 
@@ -201,7 +201,16 @@ def report_of(
     objects; ``with_map``: a metric step, the map goes along)."""
     rows = tuple((t.id, float(t.x[0]), float(t.x[1]), float(t.sigma_m)) for t in tracks)
     q_copy = q.copy() if with_map else None
-    return AgentReport(uid, step, mode, rows, map_crc32(q), binary_entropy_bits(q), radio_bytes, q_copy)
+    entropy = binary_entropy_bits(q) if with_map else None
+    return AgentReport(uid, step, mode, rows, map_crc32(q), entropy, radio_bytes, q_copy)
+
+
+def _final_entropy(final_maps: dict[str, np.ndarray], reports: Any) -> float | None:
+    """Mean map entropy over the UAVs at the end (from the last reports with one if no maps)."""
+    if final_maps:
+        return float(np.mean([binary_entropy_bits(q) for _, q in sorted(final_maps.items())]))
+    values = [r.map_entropy_bits for r in reports if r.map_entropy_bits is not None]
+    return float(np.mean(values)) if values else None
 
 
 def _mean(xs: list[float]) -> float | None:

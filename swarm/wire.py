@@ -108,7 +108,9 @@ def encode_obs(m: ObsMessage) -> bytes:
 
 def encode_cmd(m: CmdMessage) -> bytes:
     c, r = m.command, m.report
-    report = {"m": r.mode, "t": [list(t) for t in r.tracks], "h": r.map_crc32, "e": r.map_entropy_bits}
+    report = {"m": r.mode, "t": [list(t) for t in r.tracks], "h": r.map_crc32}
+    if r.map_entropy_bits is not None:
+        report["e"] = r.map_entropy_bits
     report["b"] = r.radio_bytes
     if r.q is not None:
         report["q"] = _map(r.q)
@@ -218,7 +220,8 @@ def _dcmd(m: dict[str, Any]) -> CmdMessage:
     )
     q = _dmap(r["q"]) if "q" in r else None
     report = AgentReport(
-        uav, step, _str(r["m"], "mode"), tracks, _str(r["h"], "digest"), _num(r["e"], "entropy"), _int(r["b"], "bytes"), q
+        uav, step, _str(r["m"], "mode"), tracks, _str(r["h"], "digest"),
+        _num(r["e"], "entropy") if "e" in r else None, _int(r["b"], "bytes"), q
     )
     return CmdMessage(Command(uav, step, heading, pan, tilt), report)
 

@@ -230,7 +230,7 @@ CASES: list[tuple[str, str, bytes, str]] = [
     ("kind-missing", "obs", mutate(OBS, delitem("k")), "schema"),
     *[(f"missing-{f}-obs", "obs", mutate(OBS, delitem(f)), "schema") for f in ("u", "s", "p", "g", "d", "l")],
     *[(f"missing-{f}-cmd", "cmd", mutate(CMD, delitem(f)), "schema") for f in ("u", "s", "c", "r")],
-    *[(f"missing-report-{f}-cmd", "cmd", mutate(CMD, delitem("r", f)), "schema") for f in ("m", "t", "h", "e")],
+    *[(f"missing-report-{f}-cmd", "cmd", mutate(CMD, delitem("r", f)), "schema") for f in ("m", "t", "h", "b")],
     *[(f"missing-{f}-radio", "radio", mutate(RADIO, delitem(f)), "schema") for f in ("u", "s", "p", "m", "r")],
     *[(f"missing-record-{f}-radio", "radio", mutate(RADIO, delitem("r", 1, f)), "schema")
       for f in ("o", "q", "s", "p", "g", "d")],

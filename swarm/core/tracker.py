@@ -214,9 +214,11 @@ class Tracker:
         return sorted(kept, key=lambda t: t.id)
 
     def _same_target(self, a: Track, b: Track) -> bool:
-        y = a.x[:2] - b.x[:2]
-        S = a.P[:2, :2] + b.P[:2, :2]
-        return float(y @ np.linalg.solve(S, y)) <= self.params.merge_chi2
+        """d^2 of the two positions under the sum of their covariances (2 x 2, written out)."""
+        y0, y1 = float(a.x[0] - b.x[0]), float(a.x[1] - b.x[1])
+        s00, s01, s11 = float(a.P[0, 0] + b.P[0, 0]), float(a.P[0, 1] + b.P[0, 1]), float(a.P[1, 1] + b.P[1, 1])
+        d2 = (s11 * y0 * y0 - 2.0 * s01 * y0 * y1 + s00 * y1 * y1) / (s00 * s11 - s01 * s01)
+        return d2 <= self.params.merge_chi2
 
     def mahalanobis2(self, tracks: list[Track], z: np.ndarray) -> np.ndarray:
         """(n_tracks, n_detections) squared Mahalanobis distances y' S^-1 y,
