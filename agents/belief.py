@@ -28,7 +28,8 @@ from swarm.core.grid import Grid
 from swarm.core.tracker import Tracker, TrackerParams, TrackerState
 from swarm.scenario import Scenario
 
-FOOTPRINT_CACHE = 256  # recent footprints kept (a step makes one per UAV)
+FOOTPRINT_CACHE = 256  # recent footprints kept (a step makes one per UAV; replays reuse them)
+FOOTPRINTS_PER_UAV = 96  # with many UAVs: enough for a replay of 90 steps
 
 
 @dataclass(frozen=True)
@@ -73,14 +74,16 @@ class BeliefModel:
         in-process driver) compute each footprint once."""
         p, g = rec.pose, rec.gimbal
         key = (rec.origin, p.x_m, p.y_m, p.h_m, p.heading_rad, g.pan_rad, g.tilt_rad)
-        cells = self._footprints.get(key)
-        if cells is None:
+        cells = self._footprints.pop(key, None)
+        if cells is not None:
+            self._footprints[key] = cells  # the most recently used goes last: evicted last
+        else:
             fov_rad, range_m = self.cameras[rec.origin]
             cam = CameraPose(p.x_m, p.y_m, p.h_m, p.heading_rad, g.pan_rad, g.tilt_rad)
             cells = footprint_cells(self.grid, cam, fov_rad, range_m)
             cells.setflags(write=False)
-            if len(self._footprints) >= FOOTPRINT_CACHE:
-                del self._footprints[next(iter(self._footprints))]  # the oldest
+            if len(self._footprints) >= max(FOOTPRINT_CACHE, FOOTPRINTS_PER_UAV * len(self.cameras)):
+                del self._footprints[next(iter(self._footprints))]  # the least recently used
             self._footprints[key] = cells
         return cells
 

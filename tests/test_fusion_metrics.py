@@ -47,3 +47,28 @@ def test_own_only_maps_gain_nothing_from_good_links(table: dict) -> None:
 def test_bytes_per_uav_step_are_counted(table: dict) -> None:
     assert table[("none", 0.0)]["bytes_per_uav_step_median"] < table[("broadcast", 0.0)]["bytes_per_uav_step_median"]
     assert 50 < table[("broadcast", 0.0)]["bytes_per_uav_step_median"] < 400
+
+
+@pytest.fixture(scope="module")
+def lossy() -> dict[str, dict]:
+    """Every strategy on the default mission with 30 % loss and 1-4 steps of delay."""
+    net = ["network.loss=0.3", "network.delay_s=0.3", "network.jitter_s=0.9"]
+    return {s: _metrics(s, *net) for s in ("none", "broadcast", "consensus", "replay")}
+
+
+def test_replay_and_broadcast_hold_the_closest_maps_to_the_oracle_under_loss(lossy: dict) -> None:
+    """A finding, not only a check: with the chapter's fast refill (P_unit =
+    0.075 a step: a seen cell is unknown again within ~8 s), a record lost for
+    good matters only briefly, so replay's exact fold is barely closer to the
+    oracle than broadcast's apply-when-it-arrives; both are far closer than
+    consensus or own observations only. (Measured at 150 s: none 0.0060,
+    consensus 0.0048, broadcast 0.00092, replay 0.00095.)"""
+    err = {s: m["map_oracle_error_mean"] for s, m in lossy.items()}
+    assert err["replay"] < 1.2 * err["broadcast"]
+    assert max(err["replay"], err["broadcast"]) < 0.3 * min(err["consensus"], err["none"])
+
+
+def test_consensus_agrees_but_stays_away_from_the_oracle(lossy: dict) -> None:
+    c, n = lossy["consensus"], lossy["none"]
+    assert c["map_disagreement_mean"] < 0.5 * n["map_disagreement_mean"]  # agreement
+    assert c["map_oracle_error_mean"] > 2 * lossy["replay"]["map_oracle_error_mean"]  # not the posterior

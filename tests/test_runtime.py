@@ -42,8 +42,9 @@ def _comparable(summary: dict[str, Any]) -> dict[str, Any]:
         (2, ["network.loss=0.3", "network.range_m=600", "network.delay_s=1.0", "network.jitter_s=2.0"]),
         (1, ["fusion.strategy=consensus", "network.profile=lossy", "mission.duration_s=90"]),
         (1, ["fusion.strategy=none", "network.profile=lossy", "mission.duration_s=90"]),
+        (1, ["fusion.strategy=replay", "network.profile=contested", "mission.duration_s=90"]),
     ],
-    ids=["seed1", "seed2", "seed3", "contested", "lossy-delayed", "consensus-lossy", "none-lossy"],
+    ids=["seed1", "seed2", "seed3", "contested", "lossy-delayed", "consensus-lossy", "none-lossy", "replay-contested"],
 )
 async def test_zenoh_lockstep_gives_the_inproc_bits(seed: int, network: list[str], tmp_path: Path) -> None:
     sc = scn.load(None, [f"seed={seed}", *network])

@@ -35,21 +35,47 @@ Theory of operation.
   to ``fold(model, held, k)``.
 * **Anti-entropy (Scuttlebutt style).** The digest is, per origin, the
   highest seq n such that all of 0..n are held (-1 if seq 0 is missing).
-  Every bundle carries the sender's digest; a receiver keeps, per peer, the
-  max of the digests heard (holding only grows). :meth:`Replay.outgoing`
-  sends: the UAV's own record of the step first (always, even if it alone
-  exceeds the budget), then, oldest first by (step, origin, seq), every
-  record some peer lacks by its digest (a peer never heard from holds
-  nothing; a peer always holds its own records), relaying third parties',
-  while the bundle's estimated size (:func:`bundle_size`) stays within
-  ``budget_bytes``; a record that does not fit is skipped for smaller later
-  ones. Rate limits: a record is not sent again within ``resend_after``
-  steps of its last sending (its receipt shows in the digests after a round
-  trip); a third party's record is relayed only from ``relay_grace`` steps
-  after it was heard, because its origin broadcast it to the peers too and
-  their digests need a step to show it (0 relays at once). A digest cannot
-  say that a peer holds a record above a gap: such records may be sent
-  again (the receiver drops the duplicate).
+  Every bundle carries the sender's digest. Of each peer, a receiver keeps
+  the max of the digests heard (holding only grows), the step of the newest
+  bundle heard, and the records above its watermark that it sent (it holds
+  what it sends). :meth:`Replay.outgoing` sends the UAV's own record of the
+  step first (always, even if it alone exceeds the budget), then the
+  records that some peer p (not their origin: a UAV holds its own records)
+  lacks by its digest, relaying third parties', as long as the bundle's
+  estimated size (:func:`bundle_size`, header and digest included) stays
+  within ``budget_bytes``; a record that does not fit is skipped for
+  smaller ones. The bundle lists them oldest first by (step, origin, seq).
+  Rate limits and priorities (CHOICES), by what p needs:
+
+  1. the record just above p's watermark: p surely lacks it. Sent if p's
+     newest bundle heard was sent ``head_resend_after``
+     (``resend_after // 2``) steps or more after the record's last
+     broadcast, so its digest had time to show the record arrived;
+  2. a record above a gap: p may hold it (the digest cannot say). Sent if
+     p's newest bundle heard was sent ``resend_after`` steps or more after
+     the record's last broadcast, and that broadcast is ``resend_after * 2
+     ** min(tries - 1, MAX_DOUBLINGS)`` steps old or more, ``tries`` being
+     how often this UAV sent it (backoff: once p's watermark reaches it, it
+     is need 1 again);
+  3. p was never heard from: it is assumed to hold nothing, and owed every
+     record, with the same backoff.
+
+  A peer not heard from for ``gone_after`` (8 x ``resend_after``) steps
+  (since this UAV's first bundle, if never) is left out until it is heard
+  again: by then the rules above owe a silent peer nothing new anyway, and
+  a dead peer, which blocks compaction, would otherwise cost a scan of the
+  growing store every step.
+
+  The last broadcast of a record is this UAV's last sending of it, or a
+  relay of it overheard from another peer; failing both, its origin's own
+  broadcast at the record's step, after which a peer's digest lacking it
+  relays it from ``relay_grace`` steps on. Candidates are taken by need,
+  then own records before relays (the origin is the surest holder, and two
+  relayers would otherwise both send the same oldest records), then oldest
+  first. On the test's channel (loss 0.3, delay 1-21 steps, duplication
+  0.1, uav-3 cut off for 70 steps, 600 bytes) plain oldest-first with a
+  fixed 10-step resend interval converged 97-125 steps after the last
+  record (8 seeds, mean 114), these rules in 71-103 (mean 83).
 * **Compaction.** Let b = min over every origin o (the swarm's ids and every
   origin held) of min over every UAV u (this one, from its store, and each
   peer, from its digests; a UAV never heard from blocks compaction) of the
@@ -66,10 +92,14 @@ Theory of operation.
   origin outside the swarm's ids, or one numbering out of step order)
   cannot be folded and is dropped, counted in ``stats["stale"]``.
 
-``observe`` returns the ids of the confirmed tracks that the fold deleted
-on its advance from k - 1 to k. The fold is replayed step by step, so this
-holds after a rebuild too; a track lost at an earlier step of a rebuilt
-fold (or held only by a superseded fold) is not reported.
+``observe(k)`` returns the ids of the confirmed tracks that the fold deleted
+on its advance over the steps new to the belief (k - 1 to k when observe is
+called every step). The fold is replayed step by step, so this holds after
+a rebuild too; a track lost at an earlier step of a rebuilt fold (or held
+only by the superseded fold) is not reported.
+
+``belief`` may be a new object after each ``observe`` (a rollback restores a
+copy): read it from the strategy, do not keep it.
 
 Pure: no I/O, no clock, no random state; every iteration whose order could
 reach a result goes over sorted keys.
@@ -83,32 +113,44 @@ from collections.abc import Iterable, Sequence
 from agents.belief import Belief, BeliefModel
 from agents.records import ObsRecord, Pose, RadioBundle
 
-# Size estimate of the msgpack encoding of swarm.wire.encode_radio, an upper
-# bound for ids and modes under 32 bytes and seqs and steps under 2**32
-# (measured: a record with 1-byte integers, origin "uav-1" and no detection
-# is 78 bytes, each detection 19 more; an empty bundle from "uav-1" in mode
-# "target_tracking" is 98 bytes; a digest entry ("uav-1", 69999) 10 bytes).
-RECORD_BYTES = 82  # + len(origin) + DETECTION_BYTES per detection
-DETECTION_BYTES = 19  # [x, y] as two float64
-BUNDLE_BYTES = 82  # + len(sender) + len(mode): version, kind, step, pose, wall time, list headers
-DIGEST_BYTES = 4  # the digest's key and list header
-DIGEST_ENTRY_BYTES = 8  # + len(origin): [origin, seq]
+# Size estimate of a bundle as swarm.wire.encode_radio writes it (msgpack):
+# exact but for integers, counted at 5 bytes (msgpack writes steps and seqs
+# under 2**32 in 1 to 5), and the records' list header, counted at 3. So it
+# is an upper bound, at most 6 + 8 per record + 4 per digest entry over.
+INT_BYTES = 5
+FLOAT_BYTES = 9
+RECORD_BYTES = 1 + 2 * 6 + 2 * INT_BYTES + (1 + 4 * FLOAT_BYTES) + (1 + 2 * FLOAT_BYTES)  # 79 + origin + detections
+DETECTION_BYTES = 1 + 2 * FLOAT_BYTES  # [x, y]
+# the map header, "v", "k", "u" (+ sender), "s", "p", "m" (+ mode), "r" (+ records), "w": 78
+BUNDLE_BYTES = 1 + 3 + 8 + 2 + (2 + INT_BYTES) + (2 + 1 + 4 * FLOAT_BYTES) + 2 + (2 + 3) + (2 + FLOAT_BYTES)
+DIGEST_BYTES = 3  # the "dg" key; + its list header + the entries
+DIGEST_ENTRY_BYTES = 1 + INT_BYTES  # [origin, seq]; + the origin
+MAX_DOUBLINGS = 2  # of the resend interval of a record a peer may hold above a gap
 
 Key = tuple[str, int]  # (origin, seq)
-import os
-MODE_GH = int(os.environ.get('GH', '0'))
+
+
+def _str_bytes(text: str) -> int:
+    n = len(text.encode())
+    return n + (1 if n < 32 else 2 if n < 256 else 3)
+
+
+def _array_bytes(n: int) -> int:
+    return 1 if n < 16 else 3
 
 
 def record_size(rec: ObsRecord) -> int:
     """Estimated bytes of one record on the wire (deterministic, an upper bound)."""
-    return RECORD_BYTES + len(rec.origin.encode()) + DETECTION_BYTES * len(rec.detections)
+    n = len(rec.detections)
+    return RECORD_BYTES + _str_bytes(rec.origin) + _array_bytes(n) + DETECTION_BYTES * n
 
 
 def header_size(sender: str, mode: str, digest: Sequence[tuple[str, int]]) -> int:
     """Estimated bytes of a bundle without its records."""
-    size = BUNDLE_BYTES + len(sender.encode()) + len(mode.encode())
+    size = BUNDLE_BYTES + _str_bytes(sender) + _str_bytes(mode)
     if digest:
-        size += DIGEST_BYTES + sum(DIGEST_ENTRY_BYTES + len(o.encode()) for o, _ in digest)
+        size += DIGEST_BYTES + _array_bytes(len(digest))
+        size += sum(DIGEST_ENTRY_BYTES + _str_bytes(o) for o, _ in digest)
     return size
 
 
@@ -161,27 +203,29 @@ class Replay:
         self.budget_bytes = budget_bytes
         self.checkpoint_every, self.checkpoints = checkpoint_every, checkpoints
         self.resend_after, self.relay_grace = resend_after, relay_grace
+        self.head_resend_after = max(1, resend_after // 2)
+        self.gone_after = resend_after << (MAX_DOUBLINGS + 1)
         self.live_window = checkpoint_every
         self.belief = Belief.initial(model)
         self._done = -1  # the last step whose records are all folded into belief
-        self._lost: list[str] = []
         self._dirty: int | None = None  # earliest step of a record added at or before _done
         # the store
         self._records: dict[Key, ObsRecord] = {}
         self._by_step: dict[int, list[ObsRecord]] = {}  # each list sorted by (origin, seq)
         self._keys: list[tuple[int, str, int]] = []  # (step, origin, seq) of every record stored, sorted
-        self._heard_at: dict[Key, int] = {}
-        self._sent_at: dict[Key, int] = {}
-        self._tries: dict[Key, int] = {}
+        self._seqs: dict[str, list[int]] = {}  # origin -> seqs stored, sorted
+        self._sent_at: dict[Key, int] = {}  # step of the last broadcast sent or overheard (relays)
+        self._tries: dict[Key, int] = {}  # how many times this UAV sent it
         self._wm: dict[str, int] = {}  # origin -> highest contiguous seq held
         self._above: dict[str, set[int]] = {}  # origin -> seqs held above wm + 1
         self._newest: dict[str, int] = {}  # origin -> newest step held
         # what the peers hold: peer -> origin -> watermark (max over the digests heard)
         self._peer_wm: dict[str, dict[str, int]] = {}
         self._peer_step: dict[str, int] = {}  # peer -> step of its newest bundle heard
+        self._peer_has: dict[str, set[Key]] = {}  # peer -> records above its watermark it sent
         self._poses: dict[str, tuple[int, Pose]] = {}
         self._own: ObsRecord | None = None
-        self._clock = -1  # the newest step this UAV has worked at
+        self._start: int | None = None  # the step of this UAV's first bundle
         # checkpoints: copies of the belief at the end of a step, never mutated
         self._ring: dict[int, Belief] = {}
         self._settled: tuple[int, Belief] | None = None
@@ -199,21 +243,27 @@ class Replay:
         for origin, n in bundle.digest:
             if n > known.get(origin, -1):
                 known[origin] = n
+        has = self._peer_has.setdefault(bundle.sender, set())
+        if has:
+            has -= {k for k in has if k[1] <= known.get(k[0], -1)}
         for rec in bundle.records:
-            self._add(rec, self._clock + 1)
+            self._add(rec)
             key = _order(rec)
+            if rec.seq > known.get(rec.origin, -1):
+                has.add(key)  # the sender holds what it sends
             if rec.origin != bundle.sender and key in self._records:  # an overheard relay
                 self._sent_at[key] = max(self._sent_at.get(key, -1), bundle.step)
 
     def observe(self, step: int, own: ObsRecord) -> list[str]:
         if own.origin != self.id or own.step != step:
             raise ValueError(f"own record ({own.origin!r}, step {own.step}) is not {self.id!r}'s of step {step}")
-        self._add(own, step)
+        if step < self._done:
+            raise ValueError(f"the belief is at step {self._done}: cannot observe step {step}")
+        self._add(own)
         self._own = own
         return self.fold_to(step)
 
     def outgoing(self, step: int, pose: Pose, mode: str) -> RadioBundle:
-        self._clock = max(self._clock, step)
         digest = self.digest()
         size = header_size(self.id, mode, digest)
         records: list[ObsRecord] = []
@@ -222,69 +272,101 @@ class Replay:
             records.append(own)
             size += record_size(own)
             self._sent_at[_order(own)] = step
-        peers = sorted((set(self.uav_ids) | set(self._peer_wm)) - {self.id})
-        for _, origin, seq in self._keys if peers else ():
-            if self.budget_bytes - size < RECORD_BYTES:
-                break
-            key = (origin, seq)
-            rec = self._records[key]
-            if rec is own:
+            self._tries[_order(own)] = self._tries.get(_order(own), 0) + 1
+        if self._start is None:
+            self._start = step
+        peers = [p for p in sorted((set(self.uav_ids) | set(self._peer_wm)) - {self.id}) if not self._gone(p, step)]
+        candidates: list[tuple[int, tuple[int, str, int], ObsRecord]] = []
+        for origin in sorted(self._seqs):
+            others = [p for p in peers if p != origin]
+            if not others:
                 continue
-            last = self._sent_at.get(key)
-            if last is not None and step - last < self.resend_after:
-                continue
-            if not any(self._still_lacks(p, rec, last) for p in peers):
-                continue
-            if MODE_GH and last is not None and not any(self._peer_wm.get(p, {}).get(origin, -1) + 1 == seq for p in peers if p != origin):
-                tries = self._tries.get(key, 1)
-                if step - last < self.resend_after * (2 ** min(tries - 1, MODE_GH)):
+            seqs = self._seqs[origin]
+            lo = min(self._peer_wm.get(p, {}).get(origin, -1) for p in others)
+            for seq in seqs[bisect.bisect_right(seqs, lo):]:  # every peer holds those below
+                rec = self._records[(origin, seq)]
+                if rec is own:
                     continue
+                last = self._sent_at.get((origin, seq))
+                kinds = [n for n in (self._need(p, rec, last, step) for p in others) if n]
+                if kinds:  # by need, own records before relays (the origin is their surest holder), oldest first
+                    candidates.append((2 * min(kinds) + (origin != self.id), (rec.step, origin, seq), rec))
+        picked: list[ObsRecord] = []
+        for _, order, rec in sorted(candidates, key=lambda c: (c[0], c[1])):
+            if self.budget_bytes - size < RECORD_BYTES + 2:
+                break
             n = record_size(rec)
-            if size + n > self.budget_bytes:
-                continue
-            records.append(rec)
-            size += n
+            if size + n <= self.budget_bytes:
+                picked.append(rec)
+                size += n
+        for rec in picked:
+            key = _order(rec)
             self._sent_at[key] = step
             self._tries[key] = self._tries.get(key, 0) + 1
+        records += sorted(picked, key=lambda r: (r.step, r.origin, r.seq))
         return RadioBundle(self.id, step, pose, mode, tuple(records), digest)
 
     def poses(self) -> dict[str, tuple[int, Pose]]:
         return dict(sorted(self._poses.items()))
 
-    def _still_lacks(self, peer: str, rec: ObsRecord, last_sent: int | None) -> bool:
-        """Whether ``peer`` lacks ``rec`` by a digest that had time to show it."""
-        if peer == rec.origin or rec.seq <= self._peer_wm.get(peer, {}).get(rec.origin, -1):
-            return False
+    def _need(self, peer: str, rec: ObsRecord, last: int | None, step: int) -> int:
+        """Whether to send ``rec`` (last broadcast at ``last``) for ``peer``:
+        0 no (it holds it, or may still be receiving it); 1 it surely lacks
+        it (the record just above its watermark); 2 it may lack it (above a
+        gap); 3 it was never heard from (so it is owed everything)."""
+        key = _order(rec)
+        wm = self._peer_wm.get(peer, {}).get(rec.origin, -1)
+        if peer == rec.origin or rec.seq <= wm or key in self._peer_has.get(peer, ()):
+            return 0
         heard = self._peer_step.get(peer)
         if heard is None:
-            return True  # never heard from: holds nothing
-        if last_sent is None:  # only its origin broadcast it (at its step)
-            return heard >= rec.step + self.relay_grace
-        return heard >= last_sent + self.resend_after
+            return 3 if last is None or step - last >= self._backoff(key) else 0
+        kind = 1 if rec.seq == wm + 1 else 2
+        if last is None:  # only its origin broadcast it (at its step)
+            return kind if heard >= rec.step + self.relay_grace else 0
+        if kind == 1:
+            return kind if heard >= last + self.head_resend_after else 0
+        return kind if heard >= last + self.resend_after and step - last >= self._backoff(key) else 0
+
+    def _gone(self, peer: str, step: int) -> bool:
+        """Not heard from for ``gone_after`` steps (since this UAV's first
+        bundle if never): left out of the bundles until heard again. By then
+        the timing rules owe it nothing new anyway; this keeps a dead peer
+        (which also blocks compaction) from costing a scan of the store."""
+        heard = self._peer_step.get(peer, self._start if self._start is not None else step)
+        return step - heard > self.gone_after
+
+    def _backoff(self, key: Key) -> int:
+        """Steps between sendings of a record no peer surely lacks:
+        ``resend_after``, doubling with each sending, up to
+        ``2 ** MAX_DOUBLINGS`` times that."""
+        return self.resend_after << min(self._tries.get(key, 1) - 1, MAX_DOUBLINGS)
 
     # -- beyond the contract ----------------------------------------------
     def fold_to(self, step: int) -> list[str]:
         """Make ``belief`` the fold of every held record of a step <= ``step``
         (:meth:`observe` without a new own record). Returns the ids of the
-        confirmed tracks lost on the fold's advance from ``step - 1``."""
+        confirmed tracks the fold lost on the steps new to the belief."""
         if step < self._done:
             raise ValueError(f"the belief is at step {self._done}: cannot fold to {step}")
-        self._clock = max(self._clock, step)
-        belief, start = self.belief, self._done
+        belief, start, new_from = self.belief, self._done, self._done + 1
+        lost: list[str] = []
         if self._dirty is not None and self._dirty <= self._done:
             belief, start = self._restore(self._dirty)
             self.stats["rollbacks"] += 1
         self._dirty = None
         settle = self._settle_target(step)
         for s in range(start + 1, step + 1):
-            self._lost = belief.advance(self.model, s)
+            gone = belief.advance(self.model, s)
+            if s >= new_from:
+                lost += gone
             for rec in self._by_step.get(s, ()):
                 belief.apply(self.model, rec)
             self._checkpoint(s, belief, settle)
         self.stats["replayed_steps"] += max(0, min(self._done, step) - start)
         self.belief, self._done = belief, max(start, step)
         self._compact()
-        return list(self._lost)
+        return lost
 
     def digest(self) -> tuple[tuple[str, int], ...]:
         """Sorted (origin, highest contiguous seq held) of every origin held."""
@@ -303,7 +385,7 @@ class Replay:
         return len(self._records), len(copies)
 
     # -- the store ----------------------------------------------------------
-    def _add(self, rec: ObsRecord, heard_at: int) -> None:
+    def _add(self, rec: ObsRecord) -> None:
         key = _order(rec)
         wm = self._wm.get(rec.origin, -1)
         above = self._above.setdefault(rec.origin, set())
@@ -324,9 +406,9 @@ class Replay:
         self._wm[rec.origin] = wm
         self._newest[rec.origin] = max(self._newest.get(rec.origin, rec.step), rec.step)
         self._records[key] = rec
-        self._heard_at[key] = heard_at
         bisect.insort(self._by_step.setdefault(rec.step, []), rec, key=_order)
         bisect.insort(self._keys, (rec.step, rec.origin, rec.seq))
+        bisect.insort(self._seqs.setdefault(rec.origin, []), rec.seq)
         if rec.step <= self._done and (self._dirty is None or rec.step < self._dirty):
             self._dirty = rec.step
 
@@ -394,10 +476,14 @@ class Replay:
         for step, origin, seq in self._keys[:cut]:
             key = (origin, seq)
             del self._records[key]
-            self._heard_at.pop(key, None)
             self._sent_at.pop(key, None)
+            self._tries.pop(key, None)
             self._by_step.pop(step, None)
         del self._keys[:cut]
+        for origin, seqs in self._seqs.items():
+            seqs[:] = [q for q in seqs if (origin, q) in self._records]
+        for has in self._peer_has.values():
+            has.intersection_update(self._records.keys())
         self.stats["compactions"] += 1
 
     def _held_by_everyone(self) -> int | None:
