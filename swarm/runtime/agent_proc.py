@@ -39,6 +39,7 @@ from swarm.scenario import Scenario
 
 log = logging.getLogger(__name__)
 LAUNCHER = "launcher"
+LAST_BUNDLES_TIMEOUT_S = 2.0
 POSE_MEMORY = 10_000  # steps of own positions kept for late bundles
 
 
@@ -57,6 +58,7 @@ class Agent:
         self.latency_ms: list[float] = []
         self.busy_s = 0.0  # time spent stepping (brain, encode, publish), for the runtime counters
         self.step = -1
+        self.stop_step: int | None = None  # the world's last step + 1, when it ends the run
         n = self.notify
         self.obs_sub = bus.subscribe(keys.obs(run_id, uav_id), 64, Overflow.DROP_NEWEST, n)
         # one subscription per peer: an agent does not hear (and decode) its own bundles
@@ -74,6 +76,7 @@ class Agent:
             msg = self.bad.decode("ctl", s)
             if msg is not None and msg.op == "stop":
                 log.info("stop at step %d: %s", msg.step, msg.reason)
+                self.stop_step = msg.step if msg.reason == "done" else None
                 self.stop.set()
         if self.watch_launcher and LAUNCHER in self.members.dead:
             log.warning("the launcher is gone: stopping")
@@ -141,9 +144,27 @@ class Agent:
                 if self.stop.is_set():
                     break
                 self._step(obs)
+            await self._hear_last_bundles()
         finally:
             self._send_final()
             token.undeclare()
+
+    async def _hear_last_bundles(self) -> None:
+        """At the end of a lockstep run, the peers' bundles of the last step
+        still reach netem's counters (in process they are decided when sent)."""
+        last = self.stop_step - 1 if self.stop_step is not None else -1
+        if self.mode != "lockstep" or last < 0:
+            return
+
+        def heard() -> bool:
+            self._pump()
+            peers = [u.id for u in self.sc.uavs if u.id != self.id]
+            return all(self.held.get(p, -1) >= last or p in self.members.dead for p in peers)
+
+        try:
+            await wait_for(self.notify, heard, LAST_BUNDLES_TIMEOUT_S, lambda: f"the bundles of step {last}")
+        except RuntimeFailure as e:
+            log.warning("%s", e)
 
     async def _await_obs(self) -> wire.ObsMessage | None:
         box: list[wire.ObsMessage | None] = [None]
