@@ -21,6 +21,7 @@ import time
 import numpy as np
 
 from agents.brain import AgentBrain
+from agents.records import RadioBundle
 from swarm import keys, wire
 from swarm.bus import Bus, Overflow
 from netem.config import netem_config
@@ -50,7 +51,7 @@ class Agent:
         self.brain = AgentBrain(sc, uav_id)
         self.radio = NetemRadio(netem_config(sc), sc.mission.dt_s)
         self.poses: dict[int, tuple[float, float]] = {}  # own position per step: netem's range test
-        self.unfiled: list[tuple[object, float]] = []  # bundles heard before own pose of their step
+        self.unfiled: list[tuple[RadioBundle, float]] = []  # bundles heard before own pose of their step
         self.bad = BadInput()
         self.notify = asyncio.Event()
         self.stop = asyncio.Event()
@@ -97,12 +98,12 @@ class Agent:
         """Hand heard bundles to netem once this UAV's own position at their step is known."""
         waiting = []
         for bundle, sent_wall_s in self.unfiled:
-            xy = self.poses.get(bundle.step)  # type: ignore[attr-defined]
+            xy = self.poses.get(bundle.step)
             if xy is None:
                 waiting.append((bundle, sent_wall_s))
                 continue
             wall = sent_wall_s if self.mode == "realtime" else None
-            self.radio.send(bundle.step, bundle, {self.id: xy}, wall)  # type: ignore[attr-defined]
+            self.radio.send(bundle.step, bundle, {self.id: xy}, wall)
         self.unfiled = waiting
 
     def _next_obs(self) -> wire.ObsMessage | None:
