@@ -34,7 +34,8 @@ from swarm import wire
 from swarm.runtime.launcher import open_swarm
 from swarm.zenoh_bus import ZenohBus, make_config
 
-OVERRIDES = ["mission.duration_s=24"]  # 80 steps of 0.3 s
+OVERRIDES = ["mission.duration_s=60"]  # 200 steps of 0.3 s: the last round lands long before the end, even on a loaded machine
+STEPS = 200
 ROUNDS_AT = (5, 9, 13)  # the steps (at least) at which a round of bad input is sent
 AGENTS = ["uav-1", "uav-2"]
 R = len(ROUNDS_AT)
@@ -131,7 +132,7 @@ async def _dirty_run(sc: scn.Scenario, out: Path) -> tuple[h.Injector, list[int]
 def runs(tmp_path_factory: pytest.TempPathFactory) -> Runs:
     root = tmp_path_factory.mktemp("bad_input")
     sc = scn.load(None, OVERRIDES)
-    assert sc.mission.steps == 80
+    assert sc.mission.steps == STEPS
     asyncio.run(_clean_run(sc, root / "clean"))
     inj, steps_seen = asyncio.run(_dirty_run(sc, root / "dirty"))
     return Runs(root / "clean", root / "dirty", inj, steps_seen)
@@ -146,14 +147,14 @@ def test_the_injector_sent_what_the_expected_counts_say(runs: Runs) -> None:
 
 def test_the_clean_run_saw_no_bad_input(runs: Runs) -> None:
     s = h.summary(runs.clean)
-    assert s["bad_input"] == {} and s["steps"] == 80 and not s["interrupted"] and s["died"] == []
+    assert s["bad_input"] == {} and s["steps"] == STEPS and not s["interrupted"] and s["died"] == []
     for name, text in h.logs(runs.clean).items():
         assert h.dropped_warnings(text) == Counter(), name
 
 
 def test_bad_input_changes_no_map_digest(runs: Runs) -> None:
     clean, dirty = h.timeline(runs.clean), h.timeline(runs.dirty)
-    assert len(clean) == len(dirty) == 80
+    assert len(clean) == len(dirty) == STEPS
     for mine, theirs in zip(dirty, clean, strict=True):
         assert mine["step"] == theirs["step"]
         assert sorted(mine["agents"]) == sorted(theirs["agents"]) == AGENTS
@@ -165,7 +166,7 @@ def test_bad_input_changes_no_map_digest(runs: Runs) -> None:
 def test_bad_input_changes_nothing_else_in_the_summary(runs: Runs) -> None:
     dirty, clean = h.summary(runs.dirty), h.summary(runs.clean)
     assert h.comparable(dirty) == h.comparable(clean)
-    assert dirty["steps"] == 80 and not dirty["interrupted"] and dirty["died"] == []
+    assert dirty["steps"] == STEPS and not dirty["interrupted"] and dirty["died"] == []
 
 
 def test_bad_input_is_counted_per_kind_and_cause(runs: Runs) -> None:
