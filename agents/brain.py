@@ -11,7 +11,11 @@ Per step:
    bundles delivered at k, moves the belief to k (uncertainty propagation,
    track prediction) and folds the UAV's own record of k in;
 4. decide: confirmed tracks are split into as many groups as there are live
-   UAVs and assigned to the nearest UAVs (section 14.4.2); a UAV with a
+   UAVs and assigned to the nearest UAVs (section 14.4.2), from the
+   strategy's shared view where it has one (``replay``: the fold of step
+   k - 1 and the UAVs' poses in their records, the same on every UAV that
+   holds the same records, so no two UAVs chase one group while another
+   goes unwatched), else from this UAV's own tracks and newest poses; a UAV with a
    group is in "target_tracking" (standoff orbit, gimbal on the group), the
    others search by eq. 14.6 with the gimbal straight down, in
    "fly_to_search_area" until they first reach their search area and
@@ -52,8 +56,15 @@ class Aim:
 
 
 def own_record(uav_id: str, step: int, pose: Pose, gimbal: Gimbal, detections: np.ndarray) -> ObsRecord:
-    """A UAV's record of one step: one a step, so its sequence number is the step."""
-    return ObsRecord(uav_id, step, step, pose, gimbal, np.asarray(detections, dtype=float).reshape(-1, 2))
+    """A UAV's record of one step: one a step, so its sequence number is the step.
+
+    CHOICE: its numbers are rounded to float32 (at most 0.25 mm at 2.5 km,
+    1e-7 rad), so the wire carries them in half the bytes and every holder,
+    the UAV itself included, folds exactly the same values."""
+    head = np.array([pose.x_m, pose.y_m, pose.h_m, pose.heading_rad, gimbal.pan_rad, gimbal.tilt_rad])
+    r = [float(v) for v in head.astype(np.float32)]
+    dets = np.asarray(detections, dtype=float).reshape(-1, 2).astype(np.float32).astype(float)
+    return ObsRecord(uav_id, step, step, Pose(*r[:4]), Gimbal(r[4], r[5]), dets)
 
 
 class AgentBrain:
@@ -83,6 +94,7 @@ class AgentBrain:
         self.entered_area = False
         self.aim = Aim()
         self.lost: list[tuple[int, str]] = []
+        self.assignment: dict[str, tuple[str, ...]] = {}  # UAV id -> track ids of its group, this step
 
     # --- the step ----------------------------------------------------------
     def step(
@@ -94,7 +106,7 @@ class AgentBrain:
         own = own_record(self.id, step, pose, gimbal, detections)
         self.lost += [(step, tid) for tid in self.fusion.observe(step, own)]
         command = self._decide(step, pose)
-        return command, self.fusion.outgoing(step, pose, self.mode)
+        return command, self.fusion.outgoing(step, own.pose, self.mode)
 
     @property
     def belief(self) -> Belief:
@@ -112,18 +124,31 @@ class AgentBrain:
         live = [(uid, p.xy) for uid, k, p in self._peers() if step - k <= timeout]
         return sorted(live + [(self.id, pose.xy)], key=lambda item: item[0])
 
+    def _view(self, step: int, pose: Pose) -> tuple[list[Track], list[tuple[str, np.ndarray]]]:
+        """The confirmed tracks and live UAVs (sorted, with positions) that
+        the assignment is computed from: the strategy's shared view if it has
+        one (``replay``), else this UAV's own tracks and newest poses."""
+        timeout = int(round(PEER_TIMEOUT_S / self.sc.mission.dt_s))
+        shared = getattr(self.fusion, "shared_view", None)
+        if shared is not None:
+            tracks, uavs = shared(step, timeout)
+            return tracks, [(uid, p.xy) for uid, p in uavs]
+        return self.confirmed_tracks(), self._live_uavs(step, pose)
+
     def _decide(self, step: int, pose: Pose) -> Command:
-        tracks = self.confirmed_tracks()
-        if tracks:
-            uavs = self._live_uavs(step, pose)
-            positions = np.array([t.x[:2] for t in tracks])
-            groups = group_targets(positions, len(uavs))
-            mine = assign_groups(np.array([xy for _, xy in uavs]), groups).get(
-                [uid for uid, _ in uavs].index(self.id)
-            )
+        tracks, uavs = self._view(step, pose)
+        self.assignment = {}
+        ids = [uid for uid, _ in uavs]
+        if tracks and self.id in ids:
+            groups = group_targets(np.array([t.x[:2] for t in tracks]), len(uavs))
+            chosen = assign_groups(np.array([xy for _, xy in uavs]), groups)
+            self.assignment = {ids[u]: tuple(tracks[i].id for i in groups[g].members) for u, g in sorted(chosen.items())}
+            mine = self.assignment.get(self.id)
             if mine is not None:
                 self.mode = "target_tracking"
-                return self._track(step, pose, [tracks[i] for i in groups[mine].members])
+                fresh = {t.id: t for t in self.confirmed_tracks()}
+                by_id = {t.id: t for t in tracks}
+                return self._track(step, pose, [fresh.get(tid, by_id[tid]) for tid in mine])
         self.aim = Aim()
         return self._search(step, pose)
 

@@ -28,6 +28,7 @@ from netem.config import netem_config
 from netem.model import LinkCounters
 from netem.radio import NetemRadio
 from swarm.recorder import AgentReport, Recorder, Truth, report_of
+from swarm import wire
 from swarm.scenario import Scenario
 
 log = logging.getLogger(__name__)
@@ -112,8 +113,10 @@ def run_inproc(
     scenario: Scenario,
     radio: Radio | None = None,
     on_step: Callable[[int, Recorder], None] | None = None,
+    watch: Callable[[int, Mapping[str, AgentBrain]], None] | None = None,
 ) -> RunResult:
-    """Run the whole mission in this process; deterministic for a scenario."""
+    """Run the whole mission in this process; deterministic for a scenario.
+    ``on_step`` sees the recorder and ``watch`` the brains after each step."""
     started = time.perf_counter()
     model = BeliefModel.from_scenario(scenario)
     side = WorldSide(scenario, "inproc", model)
@@ -126,6 +129,8 @@ def run_inproc(
             _one_step(k, side, brains, radio)
             if on_step is not None:
                 on_step(k, side.recorder)
+            if watch is not None:
+                watch(k, brains)
     except KeyboardInterrupt:
         interrupted = True
         log.warning("interrupted at step %d", side.step)
@@ -147,5 +152,6 @@ def _one_step(k: int, side: WorldSide, brains: dict[str, AgentBrain], radio: Rad
         size = radio.send(k, bundle, positions)
         commands[uid] = cmd
         with_map = side.recorder.metric_step(k)
-        reports[uid] = report_of(uid, k, brain.mode, brain.confirmed_tracks(), brain.belief.q, size, with_map)
+        reports[uid] = report_of(uid, k, brain.mode, brain.confirmed_tracks(), brain.belief.q, size, with_map,
+                                 wire.radio_parts(bundle))
     side.finish(observations, commands, reports)

@@ -19,6 +19,7 @@ from swarm.core.metrics import binary_entropy_bits, mean_abs_difference, ospa
 from swarm.scenario import Scenario
 
 OSPA_CUTOFF_M = 100.0
+RADIO_KINDS = ("header", "own_records", "relayed_records", "digest", "map_cells")
 OSPA_P = 2.0
 
 
@@ -45,6 +46,7 @@ class AgentReport:
     map_crc32: str
     map_entropy_bits: float | None  # on the steps metrics are taken (None between them)
     radio_bytes: int = 0  # the encoded size of the radio bundle it sent at this step
+    radio_kinds: tuple[int, int, int, int] = (0, 0, 0, 0)  # of those: own records, relayed, digest, map cells
     q: np.ndarray | None = field(default=None, compare=False)  # its map, on the steps metrics are taken
 
     def as_row(self) -> dict[str, Any]:
@@ -54,6 +56,7 @@ class AgentReport:
             "map_crc32": self.map_crc32,
             "map_entropy_bits": self.map_entropy_bits,
             "radio_bytes": self.radio_bytes,
+            "radio_bytes_by_kind": bytes_by_kind(self.radio_bytes, self.radio_kinds),
         }
 
 
@@ -78,6 +81,7 @@ class Recorder:
     _ospa: list[float] = field(default_factory=list)
     _tracked: list[float] = field(default_factory=list)
     _bytes: list[int] = field(default_factory=list)  # radio bytes, per UAV per step
+    _kinds: list[tuple[int, int, int, int]] = field(default_factory=list)  # their parts (AgentReport.radio_kinds)
     _disagreement: list[float] = field(default_factory=list)
     _oracle_error: list[float] = field(default_factory=list)
     last_reports: dict[str, AgentReport] = field(default_factory=dict)
@@ -107,6 +111,7 @@ class Recorder:
             self._ospa.append(ospa(est, truth.target_xy, OSPA_CUTOFF_M, OSPA_P))
             self._tracked.append(_tracked_fraction(est, truth.target_xy))
             self._bytes.append(rep.radio_bytes)
+            self._kinds.append(rep.radio_kinds)
         self.last_reports.update(reports)
         row = _row(truth, reports, self.scenario.mission.dt_s)
         maps = {u: r.q for u, r in sorted(reports.items()) if r.q is not None}
@@ -124,6 +129,16 @@ class Recorder:
         self._disagreement.append(out["map_disagreement"])
         self._oracle_error.append(out["map_oracle_error"])
         return out
+
+    def _mean_kinds(self) -> dict[str, float | None]:
+        """Mean radio bytes per UAV per step, by what they carry
+        (``bytes_per_uav_step_<kind>``, RADIO_KINDS)."""
+        keys = [f"bytes_per_uav_step_{kind}" for kind in RADIO_KINDS]
+        if not self._bytes:
+            return dict.fromkeys(keys)
+        parts = np.mean(np.array(self._kinds, dtype=float), axis=0)
+        header = float(np.mean(self._bytes)) - float(parts.sum())
+        return dict(zip(keys, (round(header, 6), *(round(float(x), 6) for x in parts))))
 
     def stop_reached(self) -> bool:
         stop = self.scenario.mission.stop
@@ -187,6 +202,7 @@ class Recorder:
             "map_oracle_error_mean": _mean(self._oracle_error),
             "map_oracle_error_final": final_error,
             "bytes_per_uav_step_median": float(np.median(self._bytes)) if self._bytes else None,
+            **self._mean_kinds(),
             "ospa_mean_m": float(np.mean(self._ospa)) if self._ospa else None,
             "ospa_cutoff_m": OSPA_CUTOFF_M,
             "tracked_fraction_mean": float(np.mean(self._tracked)) if self._tracked else None,
@@ -194,15 +210,22 @@ class Recorder:
         }
 
 
+def bytes_by_kind(total: int, parts: tuple[int, ...]) -> dict[str, int]:
+    """A radio bundle's bytes by what they carry (RADIO_KINDS); the header is the rest."""
+    return dict(zip(RADIO_KINDS, (total - sum(parts), *parts)))
+
+
 def report_of(
-    uid: str, step: int, mode: str, tracks: list[Any], q: np.ndarray, radio_bytes: int, with_map: bool
+    uid: str, step: int, mode: str, tracks: list[Any], q: np.ndarray, radio_bytes: int, with_map: bool,
+    radio_kinds: tuple[int, int, int, int] = (0, 0, 0, 0),
 ) -> AgentReport:
     """An AgentReport from a brain's state (tracks: the confirmed ``Track``
-    objects; ``with_map``: a metric step, the map goes along)."""
+    objects; ``with_map``: a metric step, the map goes along; ``radio_kinds``:
+    ``swarm.wire.radio_parts`` of the bundle sent)."""
     rows = tuple((t.id, float(t.x[0]), float(t.x[1]), float(t.sigma_m)) for t in tracks)
     q_copy = q.copy() if with_map else None
     entropy = binary_entropy_bits(q) if with_map else None
-    return AgentReport(uid, step, mode, rows, map_crc32(q), entropy, radio_bytes, q_copy)
+    return AgentReport(uid, step, mode, rows, map_crc32(q), entropy, radio_bytes, radio_kinds, q_copy)
 
 
 def _final_entropy(final_maps: dict[str, np.ndarray], reports: Any) -> float | None:

@@ -6,7 +6,13 @@ in-process driver passes around, or raises :class:`WireError` with a
 ``cause`` (``oversize``, ``undecodable``, ``version``, ``schema``,
 ``nonfinite``): the peer sent garbage, and the caller counts and drops it
 (like h11's ``RemoteProtocolError``, converted at this one boundary).
-Floats travel as float64, so values survive the trip bit for bit.
+Floats travel as float64, so values survive the trip bit for bit; the
+numbers of an observation record travel as one little-endian float32 block
+when every one of them is exactly a float32 (the brain rounds its records so:
+``agents.brain.own_record``), as float64 otherwise: lossless either way.
+A radio bundle leaves out its pose when it carries its sender's own record of
+its step at that pose, its mode travels as an index into ``MODES``, and its
+wall-clock send time only when there is one (realtime mode).
 """
 
 from __future__ import annotations
@@ -19,10 +25,10 @@ from typing import Any, Callable
 import msgpack
 import numpy as np
 
-from agents.records import Command, Gimbal, MapCells, ObsRecord, Pose, RadioBundle
+from agents.records import MODES, Command, Gimbal, MapCells, ObsRecord, Pose, RadioBundle
 from swarm.recorder import AgentReport
 
-VERSION = 1
+VERSION = 2
 MAX_BYTES = 1 << 20  # 1 MiB; a final map message may be larger, see MAX_FINAL_BYTES
 MAX_FINAL_BYTES = 64 << 20
 MAX_ITEMS = 10_000
@@ -81,8 +87,34 @@ def _points(a: np.ndarray) -> list[list[float]]:
     return [[float(x), float(y)] for x, y in np.asarray(a, dtype=float).reshape(-1, 2)]
 
 
-def _record(r: ObsRecord) -> dict[str, Any]:
-    return {"o": r.origin, "q": r.seq, "s": r.step, "p": _pose(r.pose), "g": _gimbal(r.gimbal), "d": _points(r.detections)}
+def _record(r: ObsRecord) -> list[Any]:
+    """[origin, seq, step, numbers] or, not float32-exact, [origin, seq, step, numbers, 8];
+    numbers: x, y, h, heading, pan, tilt, then the detections' x, y."""
+    p, g = r.pose, r.gimbal
+    head = np.array([p.x_m, p.y_m, p.h_m, p.heading_rad, g.pan_rad, g.tilt_rad], dtype=float)
+    nums = np.concatenate((head, np.asarray(r.detections, dtype=float).ravel()))
+    with np.errstate(over="ignore", invalid="ignore"):
+        f32 = nums.astype("<f4")
+    if np.array_equal(f32.astype(float), nums):
+        return [r.origin, r.seq, r.step, f32.tobytes()]
+    return [r.origin, r.seq, r.step, nums.astype("<f8").tobytes(), 8]
+
+
+def _pose32(p: Pose) -> list[float] | bytes:
+    """A float32 block if every number is float32-exact, else float64 numbers."""
+    nums = np.array(_pose(p))
+    with np.errstate(over="ignore", invalid="ignore"):
+        f32 = nums.astype("<f4")
+    return f32.tobytes() if np.array_equal(f32.astype(float), nums) else _pose(p)
+
+
+def _mode(mode: str) -> int | str:
+    return MODES.index(mode) if mode in MODES else mode
+
+
+def _carries_pose(b: RadioBundle) -> bool:
+    """The bundle holds its sender's own record of its step, at its pose."""
+    return any(r.origin == b.sender and r.step == b.step and r.pose == b.pose for r in b.records)
 
 
 def _map(q: np.ndarray) -> dict[str, Any]:
@@ -112,18 +144,39 @@ def encode_cmd(m: CmdMessage) -> bytes:
     if r.map_entropy_bits is not None:
         report["e"] = r.map_entropy_bits
     report["b"] = r.radio_bytes
+    report["bk"] = list(r.radio_kinds)
     if r.q is not None:
         report["q"] = _map(r.q)
     return _pack("cmd", {"u": c.uav, "s": c.step, "c": [c.heading_rad, c.pan_rad, c.tilt_rad], "r": report})
 
 
 def encode_radio(b: RadioBundle, sent_wall_s: float = 0.0) -> bytes:
-    body = {"u": b.sender, "s": b.step, "p": _pose(b.pose), "m": b.mode, "r": [_record(r) for r in b.records]}
+    body: dict[str, Any] = {"u": b.sender, "s": b.step, "m": _mode(b.mode), "r": [_record(r) for r in b.records]}
+    if not _carries_pose(b):
+        body["p"] = _pose32(b.pose)
     if b.digest:
         body["dg"] = [[o, int(n)] for o, n in b.digest]
     if b.cells is not None:
         body["mc"] = _cells(b.cells)
-    return _pack("radio", {**body, "w": float(sent_wall_s)})
+    if sent_wall_s:
+        body["w"] = float(sent_wall_s)
+    return _pack("radio", body)
+
+
+def radio_parts(b: RadioBundle) -> tuple[int, int, int, int]:
+    """Bytes of a bundle's parts as :func:`encode_radio` writes them (keys
+    included): its own records, relayed records, digest and map cells (the
+    header is the rest: ids, step, mode, pose, framing)."""
+    own = relayed = 0
+    for r in b.records:
+        n = len(msgpack.packb(_record(r), use_bin_type=True))
+        if r.origin == b.sender and r.step == b.step:
+            own += n
+        else:
+            relayed += n
+    digest = 3 + len(msgpack.packb([[o, int(n)] for o, n in b.digest])) if b.digest else 0
+    cells = 3 + len(msgpack.packb(_cells(b.cells), use_bin_type=True)) if b.cells is not None else 0
+    return own, relayed, digest, cells
 
 
 def encode_ctl(m: CtlMessage) -> bytes:
@@ -190,16 +243,42 @@ def _field(m: dict[str, Any], key: str) -> Any:
 
 
 def _drecord(x: Any) -> ObsRecord:
-    if not isinstance(x, dict):
-        raise WireError("schema", "record: expected a map")
+    items = _list(x, "record")
+    if len(items) not in (4, 5) or (len(items) == 5 and items[4] != 8):
+        raise WireError("schema", "record: expected [origin, seq, step, numbers(, 8)]")
+    raw, width = items[3], 4 if len(items) == 4 else 8
+    if not isinstance(raw, bytes) or len(raw) % (2 * width) or not 6 * width <= len(raw) <= 8 * MAX_ITEMS:
+        raise WireError("schema", "record numbers: expected 6 + 2 n numbers")
+    nums = np.frombuffer(raw, dtype="<f4" if width == 4 else "<f8").astype(float)
+    if not np.all(np.isfinite(nums)):
+        raise WireError("nonfinite", "record")
+    head = [float(v) for v in nums[:6]]
     return ObsRecord(
-        _str(_field(x, "o"), "origin"),
-        _int(_field(x, "q"), "seq"),
-        _int(_field(x, "s"), "step"),
-        _dpose(_field(x, "p")),
-        _dgimbal(_field(x, "g")),
-        _dpoints(_field(x, "d")),
+        _str(items[0], "origin"), _int(items[1], "seq"), _int(items[2], "step"),
+        Pose(*head[:4]), Gimbal(*head[4:]), nums[6:].reshape(-1, 2),
     )
+
+
+def _dmode(x: Any) -> str:
+    if isinstance(x, int) and not isinstance(x, bool):
+        if not 0 <= x < len(MODES):
+            raise WireError("schema", f"mode: no mode number {x}")
+        return MODES[x]
+    return _str(x, "mode")
+
+
+def _bundle_pose(m: dict[str, Any], sender: str, step: int, records: tuple[ObsRecord, ...]) -> Pose:
+    if isinstance(m.get("p"), bytes):
+        if len(m["p"]) != 16:
+            raise WireError("schema", "pose: expected 4 float32")
+        nums = np.frombuffer(m["p"], dtype="<f4").astype(float)
+        return Pose(*(_num(float(v), "pose") for v in nums))
+    if "p" in m:
+        return _dpose(m["p"])
+    own = next((r for r in records if r.origin == sender and r.step == step), None)
+    if own is None:
+        raise WireError("schema", "missing field 'p' (and no own record of the step)")
+    return own.pose
 
 
 def _dobs(m: dict[str, Any]) -> ObsMessage:
@@ -221,7 +300,8 @@ def _dcmd(m: dict[str, Any]) -> CmdMessage:
     q = _dmap(r["q"]) if "q" in r else None
     report = AgentReport(
         uav, step, _str(r["m"], "mode"), tracks, _str(r["h"], "digest"),
-        _num(r["e"], "entropy") if "e" in r else None, _int(r["b"], "bytes"), q
+        _num(r["e"], "entropy") if "e" in r else None, _int(r["b"], "bytes"),
+        tuple(_int(x, "bytes by kind") for x in _list(r["bk"], "bytes by kind", 4)), q,  # type: ignore[arg-type]
     )
     return CmdMessage(Command(uav, step, heading, pan, tilt), report)
 
@@ -281,7 +361,8 @@ def _dradio(m: dict[str, Any]) -> tuple[RadioBundle, float]:
     records = tuple(_drecord(r) for r in _list(m["r"], "records"))
     digest = tuple((_str(d[0], "origin"), _int(d[1], "seq", -1)) for d in (_list(x, "digest", 2) for x in _list(m.get("dg", []), "digest")))
     cells = _dcells(m["mc"]) if "mc" in m else None
-    sender, step, pose, mode = _str(m["u"], "sender"), _int(m["s"], "step"), _dpose(m["p"]), _str(m["m"], "mode")
+    sender, step, mode = _str(m["u"], "sender"), _int(m["s"], "step"), _dmode(m["m"])
+    pose = _bundle_pose(m, sender, step, records)
     bundle = RadioBundle(sender, step, pose, mode, records, digest, cells)
     return bundle, _num(m.get("w", 0.0), "sent time")
 

@@ -54,7 +54,8 @@ def mutate(payload: bytes, change: Callable[[dict[str, Any]], Any]) -> bytes:
 
 def radio_bundle(sender: str, step: int) -> RadioBundle:
     """A plausible bundle: it would change its receiver's map if it were accepted."""
-    rec = ObsRecord(sender, step, step, Pose(900.0, 800.0, 120.0, 0.3), Gimbal(0.0, 0.4), np.array([[905.0, 812.0], [1.0, 2.0]]))
+    rec = ObsRecord(sender, step, step, Pose(900.0, 800.0, 120.0, 0.31), Gimbal(0.0, 0.4), np.array([[905.0, 812.0], [1.0, 2.0]]))
+    # its pose is not its record's (nor float32-exact), so it travels as numbers the tests can spoil
     return RadioBundle(sender, step, Pose(900.0, 800.0, 120.0, 0.3), "global_search", (rec,))
 
 

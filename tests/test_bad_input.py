@@ -88,7 +88,7 @@ def _inject_round(inj: h.Injector, r: int, step: int) -> None:
     # a wrong version and a wrong schema (a missing field, a string, a bool where a number goes)
     radio1 = wire.encode_radio(h.radio_bundle("uav-1", step + AHEAD), 1.0)
     cmd2 = wire.encode_cmd(h.cmd_message("uav-2", step))
-    v2 = lambda m: m.update(v=2)  # noqa: E731
+    v2 = lambda m: m.update(v=wire.VERSION + 1)  # noqa: E731
     inj.send("radio", "uav-1", h.mutate(radio1, v2), "version")
     inj.send("cmd", "uav-2", h.mutate(cmd2, v2), "version")
     radio_schema = [lambda m: m.pop("s"), lambda m: m.update(p="north"), lambda m: m["p"].__setitem__(0, True)][r % 3]

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from agents.belief import Belief, BeliefModel
+from agents.brain import own_record
 from agents.fusion.replay import Replay, bundle_size, fold, record_size
 from agents.records import Gimbal, ObsRecord, Pose, RadioBundle
 from swarm import scenario as scn
@@ -60,7 +61,7 @@ def straight_records(n_steps: int, seed: int = 7) -> Records:
         for i, uid in enumerate(IDS):
             x, y = 100.0 + SPEED * DT * k, 100.0 + 600.0 * i
             pose = Pose(x, y, 150.0, 0.0)
-            out[uid].append(ObsRecord(uid, k, k, pose, DOWN, _detections(rng, x, y, targets)))
+            out[uid].append(own_record(uid, k, pose, DOWN, _detections(rng, x, y, targets)))
     return out
 
 
@@ -76,7 +77,7 @@ def circling_records(n_steps: int, seed: int = 11, period: int = 60) -> Records:
             x, y = cx + 300.0 * math.cos(a), cy + 300.0 * math.sin(a)
             targets = [np.array([cx + 300.0, cy + 20.0])]
             pose = Pose(x, y, 150.0, a + math.pi / 2)
-            out[uid].append(ObsRecord(uid, k, k, pose, DOWN, _detections(rng, x, y, targets)))
+            out[uid].append(own_record(uid, k, pose, DOWN, _detections(rng, x, y, targets)))
     return out
 
 
@@ -321,7 +322,7 @@ def test_anti_entropy_converges_to_the_oracle_within_budget() -> None:
     assert sum(len(b.records) for b in sent) > 3 * n_rec  # and gaps were refilled
     for b in sent[::7]:
         real = len(wire.encode_radio(b))
-        assert real <= bundle_size(b) <= real + 6 + 8 * len(b.records) + 4 * len(b.digest)
+        assert real <= bundle_size(b) <= real + 8 + 9 * len(b.records) + 4 * len(b.digest)
 
 
 def test_records_are_relayed_around_a_cut_link() -> None:
@@ -389,7 +390,7 @@ def test_the_budget_holds_and_the_own_record_always_goes() -> None:
     f = Replay(MODEL, "uav-1", IDS, budget_bytes=400)
     for k in range(30):
         f.observe(k, recs["uav-1"][k])
-    big = ObsRecord("uav-1", 30, 30, recs["uav-1"][0].pose, DOWN, np.zeros((40, 2)) + 500.0)
+    big = ObsRecord("uav-1", 30, 30, recs["uav-1"][0].pose, DOWN, np.zeros((60, 2)) + 500.0)
     f.observe(30, big)
     out = f.outgoing(30, big.pose, "global_search")
     assert out.records == (big,) and bundle_size(out) > 400 and record_size(big) > 400

@@ -203,7 +203,28 @@ def delitem(*path: Any) -> Callable[[dict[str, Any]], None]:
     return change
 
 
+def _poisoned_record(i: int, at: int, x: float) -> Callable[[dict[str, Any]], None]:
+    """Record ``i``'s number ``at`` replaced by ``x`` (in its float32 or float64 block)."""
+    def change(m: dict[str, Any]) -> None:
+        rec = m["r"][i]
+        dtype = "<f8" if len(rec) == 5 else "<f4"
+        nums = np.frombuffer(rec[3], dtype=dtype).copy()
+        nums[at] = x
+        rec[3] = nums.astype(dtype).tobytes()
+
+    return change
+
+
+def own_radio_bundle() -> RadioBundle:
+    """A brain's bundle: its own float32-exact record of the step first, at the bundle's pose."""
+    from agents.brain import own_record
+
+    own = own_record("uav-1", 12, Pose(1234.5678, 987.654321, 150.0, 0.1 + 0.2), Gimbal(0.3, -0.7), detections(2))
+    return RadioBundle("uav-1", 12, own.pose, "target_tracking", (own, record("uav-2", 1, 3)), (("uav-2", 1),))
+
+
 OBS = wire.encode_obs(obs_msg(3))
+OWN_RADIO = wire.encode_radio(own_radio_bundle())
 CMD = wire.encode_cmd(cmd_msg())
 RADIO = wire.encode_radio(radio_bundle(), 1.5)
 CTL = wire.encode_ctl(wire.CtlMessage("stop", 3, "why not"))
@@ -220,7 +241,8 @@ CASES: list[tuple[str, str, bytes, str]] = [
     ("list-not-map", "obs", msgpack.packb([1, "obs", 2.0]), "undecodable"),
     ("int-not-map", "ctl", msgpack.packb(1), "undecodable"),
     ("int-map-keys", "ctl", msgpack.packb({1: 1, 2: "ctl"}), "undecodable"),
-    *[(f"version-2-{kind}", kind, mutate(p, setitem(("v",), 2)), "version") for kind, p in VALID.items()],
+    *[(f"version-next-{kind}", kind, mutate(p, setitem(("v",), wire.VERSION + 1)), "version") for kind, p in VALID.items()],
+    *[(f"version-1-{kind}", kind, mutate(p, setitem(("v",), 1)), "version") for kind, p in VALID.items()],
     ("version-missing", "cmd", mutate(CMD, delitem("v")), "version"),
     ("version-string", "radio", mutate(RADIO, setitem(("v",), "1")), "version"),
     ("obs-on-radio-key", "radio", OBS, "schema"),
@@ -232,8 +254,15 @@ CASES: list[tuple[str, str, bytes, str]] = [
     *[(f"missing-{f}-cmd", "cmd", mutate(CMD, delitem(f)), "schema") for f in ("u", "s", "c", "r")],
     *[(f"missing-report-{f}-cmd", "cmd", mutate(CMD, delitem("r", f)), "schema") for f in ("m", "t", "h", "b")],
     *[(f"missing-{f}-radio", "radio", mutate(RADIO, delitem(f)), "schema") for f in ("u", "s", "p", "m", "r")],
-    *[(f"missing-record-{f}-radio", "radio", mutate(RADIO, delitem("r", 1, f)), "schema")
-      for f in ("o", "q", "s", "p", "g", "d")],
+    ("record-of-3", "radio", mutate(RADIO, lambda m: m["r"][0].pop() and m["r"][0].pop()), "schema"),
+    ("record-of-6", "radio", mutate(RADIO, lambda m: m["r"][1].append(8)), "schema"),
+    ("record-width-marker-4", "radio", mutate(RADIO, setitem(("r", 1, 4), 4)), "schema"),
+    ("record-numbers-as-list", "radio", mutate(RADIO, setitem(("r", 1, 3), [1.0] * 6)), "schema"),
+    ("record-odd-numbers", "radio", mutate(RADIO, lambda m: m["r"][1].__setitem__(3, m["r"][1][3][:-8])), "schema"),
+    ("record-of-5-numbers", "radio", mutate(RADIO, setitem(("r", 1, 3), b"\x00" * 40)), "schema"),
+    ("mode-number-out-of-range", "radio", mutate(RADIO, setitem(("m",), 7)), "schema"),
+    ("mode-negative", "radio", mutate(RADIO, setitem(("m",), -1)), "schema"),
+    ("pose-left-out-without-own-record", "radio", mutate(OWN_RADIO, lambda m: m["r"].pop(0)), "schema"),
     *[(f"missing-{f}-ctl", "ctl", mutate(CTL, delitem(f)), "schema") for f in ("o", "s")],
     *[(f"missing-{f}-final", "final", mutate(FINAL, delitem(f)), "schema") for f in ("u", "s", "q")],
     ("string-in-pose", "obs", mutate(OBS, setitem(("p", 1), "1.0")), "schema"),
@@ -247,18 +276,18 @@ CASES: list[tuple[str, str, bytes, str]] = [
     ("bool-in-track", "cmd", mutate(CMD, setitem(("r", "t", 0, 2), True)), "schema"),
     ("bool-as-step", "ctl", mutate(CTL, setitem(("s",), True)), "schema"),
     ("negative-step", "obs", mutate(OBS, setitem(("s",), -1)), "schema"),
-    ("float-as-seq", "radio", mutate(RADIO, setitem(("r", 0, "q"), 1.0)), "schema"),
+    ("float-as-seq", "radio", mutate(RADIO, setitem(("r", 0, 1), 1.0)), "schema"),
     ("pose-of-3", "obs", mutate(OBS, setitem(("p",), [1.0, 2.0, 3.0])), "schema"),
+    ("pose32-of-3", "radio", mutate(OWN_RADIO, lambda m: (m["r"].pop(0), m.__setitem__("p", b"\x00" * 12))), "schema"),
     ("pose-of-5", "radio", mutate(RADIO, setitem(("p",), [1.0, 2.0, 3.0, 4.0, 5.0])), "schema"),
     ("pose-as-map", "obs", mutate(OBS, setitem(("p",), {"x": 1.0})), "schema"),
     ("detection-of-3", "obs", mutate(OBS, setitem(("d", 1), [1.0, 2.0, 3.0])), "schema"),
-    ("detection-of-1", "radio", mutate(RADIO, setitem(("r", 1, "d", 0), [1.0])), "schema"),
     ("detections-flat", "obs", mutate(OBS, setitem(("d",), [1.0, 2.0])), "schema"),
     ("too-many-detections", "obs", mutate(OBS, setitem(("d",), [[1.0, 2.0]] * (wire.MAX_ITEMS + 1))), "schema"),
     ("track-of-3", "cmd", mutate(CMD, setitem(("r", "t", 1), ["t9", 1.0, 2.0])), "schema"),
     ("track-id-not-str", "cmd", mutate(CMD, setitem(("r", "t", 0, 0), 7)), "schema"),
     ("report-not-map", "cmd", mutate(CMD, setitem(("r",), [1, 2])), "schema"),
-    ("record-not-map", "radio", mutate(RADIO, setitem(("r", 0), [1, 2])), "schema"),
+    ("record-not-list", "radio", mutate(RADIO, setitem(("r", 0), {"o": "uav-1"})), "schema"),
     ("empty-uav-name", "obs", mutate(OBS, setitem(("u",), "")), "schema"),
     ("long-uav-name", "cmd", mutate(CMD, setitem(("u",), "u" * 129)), "schema"),
     ("live-not-list", "obs", mutate(OBS, setitem(("l",), "uav-1")), "schema"),
@@ -281,10 +310,13 @@ for name, x in [("nan", NAN), ("+inf", INF), ("-inf", -INF)]:
     CASES += [
         (f"{name}-in-obs-pose", "obs", mutate(OBS, setitem(("p", 2), x)), "nonfinite"),
         (f"{name}-in-radio-pose", "radio", mutate(RADIO, setitem(("p", 3), x)), "nonfinite"),
-        (f"{name}-in-record-pose", "radio", mutate(RADIO, setitem(("r", 0, "p", 0), x)), "nonfinite"),
+        (f"{name}-in-float32-radio-pose", "radio",
+         mutate(OWN_RADIO, setitem(("p",), np.array([1.0, 2.0, x, 4.0], "<f4").tobytes())), "nonfinite"),
+        (f"{name}-in-record-pose", "radio", mutate(RADIO, _poisoned_record(0, 0, x)), "nonfinite"),
+        (f"{name}-in-float32-record", "radio", mutate(OWN_RADIO, _poisoned_record(0, 2, x)), "nonfinite"),
         (f"{name}-in-obs-gimbal", "obs", mutate(OBS, setitem(("g", 1), x)), "nonfinite"),
         (f"{name}-in-obs-detection", "obs", mutate(OBS, setitem(("d", 1, 0), x)), "nonfinite"),
-        (f"{name}-in-record-detection", "radio", mutate(RADIO, setitem(("r", 1, "d", 2, 1), x)), "nonfinite"),
+        (f"{name}-in-record-detection", "radio", mutate(RADIO, _poisoned_record(1, 11, x)), "nonfinite"),
         (f"{name}-in-track", "cmd", mutate(CMD, setitem(("r", "t", 1, 3), x)), "nonfinite"),
         (f"{name}-in-command", "cmd", mutate(CMD, setitem(("c", 1), x)), "nonfinite"),
         (f"{name}-in-entropy", "cmd", mutate(CMD, setitem(("r", "e"), x)), "nonfinite"),
@@ -306,8 +338,58 @@ def test_the_table_covers_every_cause_and_kind() -> None:
     assert {c[1] for c in CASES} == set(VALID)
 
 
+def test_a_brains_bundle_travels_small_and_whole() -> None:
+    """Its own float32-exact record in a float32 block, its pose left out
+    (taken from that record), its mode as a number: and still bit for bit."""
+    b = own_radio_bundle()
+    payload = wire.encode_radio(b)
+    m = msgpack.unpackb(payload, raw=False)
+    assert "p" not in m and "w" not in m and m["m"] == 2
+    assert len(m["r"][0]) == 4 and len(m["r"][0][3]) == 4 * (6 + 2 * 2)  # float32
+    assert len(m["r"][1]) == 5 and len(m["r"][1][3]) == 8 * (6 + 2 * 3)  # not float32-exact: float64
+    got, sent = wire.decode("radio", payload)
+    assert sent == 0.0 and got.mode == "target_tracking" and got.digest == b.digest
+    assert_pose(got.pose, b.pose)
+    for mine, theirs in zip(got.records, b.records, strict=True):
+        assert_pose(mine.pose, theirs.pose)
+        assert_gimbal(mine.gimbal, theirs.gimbal)
+        assert_detections(mine.detections, theirs.detections)
+    own_only = RadioBundle(b.sender, b.step, b.pose, b.mode, b.records[:1], b.digest)
+    assert len(wire.encode_radio(own_only)) < 100  # was 180 with float64 numbers, the pose twice and text keys
+
+
+@pytest.mark.parametrize("n_det", [0, 1, 40])
+def test_the_replay_size_estimate_bounds_the_wire_size(n_det: int) -> None:
+    from agents.brain import own_record
+    from agents.fusion.replay import bundle_size
+
+    recs = [own_record(f"uav-{i}", 300 + i, Pose(*RNG.uniform(0, 2000, 4)), Gimbal(*RNG.uniform(-1, 1, 2)),
+                       RNG.uniform(0, 2000, (n_det, 2))) for i in range(3)]
+    for b in (RadioBundle("uav-0", 300, recs[0].pose, "global_search", tuple(recs), (("uav-1", 299), ("uav-2", 70000))),
+              RadioBundle("uav-9", 301, recs[2].pose, "global_search", tuple(recs[1:]))):
+        n = len(wire.encode_radio(b))
+        assert n <= bundle_size(b) <= n + 8 + 9 * len(b.records) + 4 * len(b.digest)
+
+
+def test_a_pose_alone_travels_as_float32_when_exact() -> None:
+    from agents.brain import own_record
+
+    own = own_record("uav-1", 12, Pose(1234.5678, 987.654321, 150.0, 0.1 + 0.2), Gimbal(0.0, 0.0), detections(0))
+    alone = RadioBundle("uav-1", 12, own.pose, "global_search", ())
+    payload = wire.encode_radio(alone)
+    assert isinstance(msgpack.unpackb(payload)["p"], bytes) and len(payload) < 50
+    assert_pose(wire.decode("radio", payload)[0].pose, own.pose)
+
+
+def test_a_mode_outside_the_list_travels_as_text() -> None:
+    b = radio_bundle()
+    odd = RadioBundle(b.sender, b.step, b.pose, "landing", b.records)
+    assert wire.decode("radio", wire.encode_radio(odd))[0].mode == "landing"
+
+
 def test_the_mutations_start_from_valid_messages() -> None:
     """The table's messages are bad because of the one change each makes."""
+    wire.decode("radio", OWN_RADIO)
     for kind, payload in VALID.items():
         wire.decode(kind, payload)
         wire.decode(kind, mutate(payload, lambda m: None))
@@ -409,7 +491,7 @@ def test_cells_outside_the_map_are_refused() -> None:
 def test_a_report_carries_its_map_on_metric_steps() -> None:
     q = np.full((76, 128), 0.5)
     q[3, 4] = 0.1 + 0.2
-    report = AgentReport("uav-1", 10, "global_search", (), "00000000", 1.0, 412, q)
+    report = AgentReport("uav-1", 10, "global_search", (), "00000000", 1.0, 412, (100, 200, 30, 0), q)
     got = wire.decode("cmd", wire.encode_cmd(wire.CmdMessage(Command("uav-1", 10, 0.0, 0.0, 0.0), report)))
-    assert got.report.radio_bytes == 412 and got.report.q is not None
+    assert got.report.radio_bytes == 412 and got.report.radio_kinds == (100, 200, 30, 0) and got.report.q is not None
     assert got.report.q.tobytes() == q.tobytes()

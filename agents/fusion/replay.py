@@ -111,18 +111,22 @@ import bisect
 from collections.abc import Iterable, Sequence
 
 from agents.belief import Belief, BeliefModel
-from agents.records import ObsRecord, Pose, RadioBundle
+from agents.records import MODES, ObsRecord, Pose, RadioBundle
+from swarm.core.tracker import Track
 
-# Size estimate of a bundle as swarm.wire.encode_radio writes it (msgpack):
-# exact but for integers, counted at 5 bytes (msgpack writes steps and seqs
-# under 2**32 in 1 to 5), and the records' list header, counted at 3. So it
-# is an upper bound, at most 6 + 8 per record + 4 per digest entry over.
+# Size estimate of a bundle as swarm.wire.encode_radio writes it (msgpack,
+# records as [origin, seq, step, float32 block]): exact but for integers,
+# counted at 5 bytes (msgpack writes steps and seqs under 2**32 in 1 to 5),
+# and the list and bin headers, counted at 3. So it is an upper bound (a
+# realtime bundle adds its 11-byte send time; a record whose numbers are not
+# float32-exact, which the brain never makes, doubles its block).
 INT_BYTES = 5
 FLOAT_BYTES = 9
-RECORD_BYTES = 1 + 2 * 6 + 2 * INT_BYTES + (1 + 4 * FLOAT_BYTES) + (1 + 2 * FLOAT_BYTES)  # 79 + origin + detections
-DETECTION_BYTES = 1 + 2 * FLOAT_BYTES  # [x, y]
-# the map header, "v", "k", "u" (+ sender), "s", "p", "m" (+ mode), "r" (+ records), "w": 78
-BUNDLE_BYTES = 1 + 3 + 8 + 2 + (2 + INT_BYTES) + (2 + 1 + 4 * FLOAT_BYTES) + 2 + (2 + 3) + (2 + FLOAT_BYTES)
+RECORD_BYTES = 1 + 2 * INT_BYTES + 3 + 6 * 4  # 38 + origin + detections
+DETECTION_BYTES = 2 * 4  # x, y as float32
+# the map header, "v", "k", "u" (+ sender), "s", "m" (+ mode), "r" (+ records): 28
+BUNDLE_BYTES = 1 + 3 + 8 + 2 + (2 + INT_BYTES) + 2 + (2 + 3)
+POSE_BYTES = 2 + 2 + 4 * 4  # "p" (float32), sent only without the sender's own record of the step
 DIGEST_BYTES = 3  # the "dg" key; + its list header + the entries
 DIGEST_ENTRY_BYTES = 1 + INT_BYTES  # [origin, seq]; + the origin
 MAX_DOUBLINGS = 2  # of the resend interval of a record a peer may hold above a gap
@@ -142,12 +146,13 @@ def _array_bytes(n: int) -> int:
 def record_size(rec: ObsRecord) -> int:
     """Estimated bytes of one record on the wire (deterministic, an upper bound)."""
     n = len(rec.detections)
-    return RECORD_BYTES + _str_bytes(rec.origin) + _array_bytes(n) + DETECTION_BYTES * n
+    return RECORD_BYTES + _str_bytes(rec.origin) + DETECTION_BYTES * n
 
 
-def header_size(sender: str, mode: str, digest: Sequence[tuple[str, int]]) -> int:
-    """Estimated bytes of a bundle without its records."""
-    size = BUNDLE_BYTES + _str_bytes(sender) + _str_bytes(mode)
+def header_size(sender: str, mode: str, digest: Sequence[tuple[str, int]], pose: bool = False) -> int:
+    """Estimated bytes of a bundle without its records (``pose``: it carries
+    no own record of its step, so its pose travels)."""
+    size = BUNDLE_BYTES + _str_bytes(sender) + (1 if mode in MODES else _str_bytes(mode)) + (POSE_BYTES if pose else 0)
     if digest:
         size += DIGEST_BYTES + _array_bytes(len(digest))
         size += sum(DIGEST_ENTRY_BYTES + _str_bytes(o) for o, _ in digest)
@@ -156,7 +161,9 @@ def header_size(sender: str, mode: str, digest: Sequence[tuple[str, int]]) -> in
 
 def bundle_size(bundle: RadioBundle) -> int:
     """Estimated bytes of a radio bundle on the wire (no map cells)."""
-    return header_size(bundle.sender, bundle.mode, bundle.digest) + sum(record_size(r) for r in bundle.records)
+    own = any(r.origin == bundle.sender and r.step == bundle.step for r in bundle.records)
+    head = header_size(bundle.sender, bundle.mode, bundle.digest, pose=not own)
+    return head + sum(record_size(r) for r in bundle.records)
 
 
 def _order(rec: ObsRecord) -> Key:
@@ -230,6 +237,7 @@ class Replay:
         self._ring: dict[int, Belief] = {}
         self._settled: tuple[int, Belief] | None = None
         self._base: tuple[int, Belief] | None = None
+        self._view: tuple[int, list[Track]] = (-1, [])  # the confirmed tracks at the end of step k - 1
         self.stats = {"rollbacks": 0, "replayed_steps": 0, "duplicates": 0, "stale": 0, "compactions": 0}
 
     # -- the Fusion contract ----------------------------------------------
@@ -265,9 +273,9 @@ class Replay:
 
     def outgoing(self, step: int, pose: Pose, mode: str) -> RadioBundle:
         digest = self.digest()
-        size = header_size(self.id, mode, digest)
-        records: list[ObsRecord] = []
         own = self._own if self._own is not None and self._own.step == step else None
+        size = header_size(self.id, mode, digest, pose=own is None)
+        records: list[ObsRecord] = []
         if own is not None:
             records.append(own)
             size += record_size(own)
@@ -357,6 +365,8 @@ class Replay:
         self._dirty = None
         settle = self._settle_target(step)
         for s in range(start + 1, step + 1):
+            if s == step:
+                self._view = (s - 1, [t.copy() for t in self.model.tracker.confirmed(belief.tracks)])
             gone = belief.advance(self.model, s)
             if s >= new_from:
                 lost += gone
@@ -367,6 +377,30 @@ class Replay:
         self.belief, self._done = belief, max(start, step)
         self._compact()
         return lost
+
+    def shared_view(self, step: int, timeout_steps: int) -> tuple[list[Track], list[tuple[str, Pose]]]:
+        """What target groups are assigned to UAVs from, at ``step``: the
+        confirmed tracks of the fold at step - 1, and the UAVs with a record
+        held of a step in [step - 1 - timeout_steps, step - 1], each at the
+        pose of its newest such record, sorted by id. A pure function of the
+        records held of steps < ``step``: UAVs holding the same ones compute
+        the same assignment (with one-step links, every UAV holds them all)."""
+        at, tracks = self._view
+        if at != step - 1:
+            return [], []
+        uavs = []
+        for origin in sorted(self._seqs):
+            rec = self._newest_before(origin, step)
+            if rec is not None and rec.step >= step - 1 - timeout_steps:
+                uavs.append((origin, rec.pose))
+        return tracks, uavs
+
+    def _newest_before(self, origin: str, step: int) -> ObsRecord | None:
+        for seq in reversed(self._seqs[origin]):  # seqs in step order (see compaction)
+            rec = self._records[(origin, seq)]
+            if rec.step < step:
+                return rec
+        return None
 
     def digest(self) -> tuple[tuple[str, int], ...]:
         """Sorted (origin, highest contiguous seq held) of every origin held."""

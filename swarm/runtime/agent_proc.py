@@ -190,10 +190,11 @@ class Agent:
         self._file()
         inbox = self.radio.deliver(k, self.id, time.time() if self.mode == "realtime" else None)
         cmd, bundle = self.brain.step(k, obs.pose, obs.gimbal, obs.detections, inbox)
-        radio = wire.encode_radio(bundle, time.time())
+        radio = wire.encode_radio(bundle, time.time() if self.mode == "realtime" else 0.0)  # lockstep: sizes as in process
         with_map = k % self.sc.metrics.every_steps == 0
         report = report_of(
-            self.id, k, self.brain.mode, self.brain.confirmed_tracks(), self.brain.belief.q, len(radio), with_map
+            self.id, k, self.brain.mode, self.brain.confirmed_tracks(), self.brain.belief.q, len(radio), with_map,
+            wire.radio_parts(bundle),
         )
         self.bus.put(keys.radio(self.run, self.id), radio)
         self.bus.put(keys.cmd(self.run, self.id), wire.encode_cmd(wire.CmdMessage(cmd, report)))
