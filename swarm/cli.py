@@ -2,14 +2,17 @@
 
     swarm run [SCENARIO.toml] [--runner zenoh|inproc] [--mode lockstep|realtime]
               [--seed N] [--set KEY=VALUE ...] [--out DIR]
+    swarm sweep SWEEP.toml [--out DIR] [--jobs N] [--runner inproc|zenoh] [--scheduler ADDRESS]
+                              run a parameter sweep (see swarm.sweep); resumes where it stopped
+    swarm plot DIR            draw a sweep's figures from DIR/aggregate.csv
     swarm scenario            print the built-in default scenario (commented TOML)
     swarm bench               print the benchmark figures as one JSON object
     swarm router [--listen ENDPOINT]
     swarm world SCENARIO (--connect ENDPOINT | --listen ENDPOINT) [--run-id ID] [--out DIR]
     swarm agent --id UAV SCENARIO --connect ENDPOINT [--run-id ID]
 
-Exit status: 0 done, 1 the run failed, 2 bad input (scenario or arguments),
-130 interrupted.
+Exit status: 0 done, 1 the run (or a run of the sweep) failed, 2 bad input
+(scenario, sweep file or arguments), 130 interrupted.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from pathlib import Path
 from typing import Sequence
 
 from swarm import scenario as scn
+from swarm.sweep.spec import SweepError
 
 log = logging.getLogger("swarm")
 EXIT_FAILED = 1
@@ -54,6 +58,16 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--mode", choices=["lockstep", "realtime"], default="lockstep")
     run.add_argument("--zenoh-config", help="a Zenoh json5 config file for the world and agents")
     run.add_argument("--out", help="run folder (default: runs/<time>-<name>-s<seed>)")
+    sweep = sub.add_parser("sweep", help="run a parameter sweep and write its tables and plots")
+    sweep.add_argument("sweep", help="the sweep file (TOML)")
+    sweep.add_argument("--out", help="the sweep's folder (default: sweeps/<name>)")
+    sweep.add_argument("--jobs", type=int, help="parallel runs (default: all cores in process, 1 over Zenoh)")
+    sweep.add_argument("--runner", choices=["inproc", "zenoh"], default="inproc")
+    sweep.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler, e.g. tcp://host:8786")
+    sweep.add_argument("--execute", metavar="MODULE:FUNCTION",
+                       help="run FUNCTION(scenario, run_dir) -> summary instead of the runner's mission")
+    plot = sub.add_parser("plot", help="draw a sweep's figures from its aggregate.csv")
+    plot.add_argument("dir", help="the sweep's folder")
     sub.add_parser("scenario", help="print the built-in default scenario")
     bench = sub.add_parser("bench", help="print benchmark figures as JSON")
     bench.add_argument("--quick", action="store_true", help="fewer repeats (for a smoke check)")
@@ -112,6 +126,39 @@ def _run_inproc(sc: scn.Scenario, out: Path) -> dict:
     return summary
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from swarm.sweep import Options, run_sweep
+
+    opts = Options(args.out, args.jobs, args.runner, args.scheduler, args.execute)
+    try:
+        outcome = run_sweep(args.sweep, opts)
+    except KeyboardInterrupt:
+        log.warning("interrupted: the finished runs are saved; run the same command again to resume")
+        return EXIT_INTERRUPTED
+    except ConnectionError as e:
+        print(f"swarm: {e}", file=sys.stderr)
+        return EXIT_FAILED
+    out = outcome.out
+    print(f"Sweep {outcome.name}: {outcome.total} runs ({outcome.ran} run now), {outcome.ok} ok, "
+          f"{outcome.failed} failed.")
+    print(f"Results: {out / 'results.csv'}, {out / 'aggregate.csv'}; {outcome.plots} plots in {out / 'plots'}")
+    if outcome.failed:
+        print(f"{outcome.failed} of {outcome.total} runs failed: their errors are in {out / 'runs'}/<key>.json")
+    return EXIT_FAILED if outcome.failed else 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from swarm.sweep.plot import draw_plots
+
+    try:
+        paths = draw_plots(Path(args.dir))
+    except (OSError, ValueError) as e:
+        print(f"swarm: cannot plot {args.dir}: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"{len(paths)} plots in {Path(args.dir) / 'plots'}")
+    return 0
+
+
 def cmd_scenario(_: argparse.Namespace) -> int:
     sys.stdout.write(scn.default_text())
     return 0
@@ -143,11 +190,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
         stream=sys.stderr,
     )
-    handlers = {"run": cmd_run, "scenario": cmd_scenario, "bench": cmd_bench, "router": cmd_router,
-                "world": cmd_child, "agent": cmd_child}
+    handlers = {"run": cmd_run, "sweep": cmd_sweep, "plot": cmd_plot, "scenario": cmd_scenario,
+                "bench": cmd_bench, "router": cmd_router, "world": cmd_child, "agent": cmd_child}
     try:
         return handlers[args.command](args)
-    except scn.ScenarioError as e:
+    except (scn.ScenarioError, SweepError) as e:
         print(f"swarm: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
 

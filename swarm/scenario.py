@@ -509,11 +509,15 @@ def _read(path: str) -> Raw:
         raise ScenarioError("", f"{path}: invalid TOML: {exc}") from None
 
 
+def raw_scenario(path: str | None = None) -> Raw:
+    """The default scenario's dict with the file at ``path`` merged over it, not yet checked."""
+    raw = tomllib.loads(default_text())
+    return _merge(raw, _read(path)) if path is not None else raw
+
+
 def load(path: str | None = None, overrides: Sequence[str] = ()) -> Scenario:
     """The default scenario, the file at ``path`` merged over it, then ``overrides``."""
-    raw = tomllib.loads(default_text())
-    if path is not None:
-        raw = _merge(raw, _read(path))
+    raw = raw_scenario(path)
     for item in overrides:
         apply_override(raw, item)
     scenario = from_dict(raw)
@@ -542,6 +546,18 @@ def apply_override(raw: Raw, item: str) -> None:
     key, sep, text = (part.strip() for part in item.partition("="))
     if not sep or not _KEY.fullmatch(key):
         raise ScenarioError(key, f"an override is KEY=VALUE with KEY like a.b[0].c, got {item!r}")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text
+    set_value(raw, key, value)
+
+
+def set_value(raw: Raw, key: str, value: Any) -> None:
+    """Set ``key`` (a path like a.b[0].c, checked against the schema) to ``value`` in ``raw``,
+    in place; the value itself is checked later, by :func:`from_dict`."""
+    if not _KEY.fullmatch(key):
+        raise ScenarioError(key, f"a key is like a.b[0].c, got {key!r}")
     spath = re.sub(r"\[\d+\]", "[]", key)
     parent, _, name = spath.rpartition(".")
     if parent not in CHILDREN:
@@ -549,10 +565,6 @@ def apply_override(raw: Raw, item: str) -> None:
     if name.removesuffix("[]") not in CHILDREN[parent] or (
             name.endswith("[]") and SCHEMA.get(_join(parent, name[:-2]), NUM).type != "tables"):
         raise ScenarioError(key, f"unknown key; allowed keys there: {', '.join(CHILDREN[parent])}")
-    try:
-        value = tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = text
     tokens = re.findall(r"\[\d+\]|[^.\[\]]+", key)
     cur: Any = raw
     for token in tokens[:-1]:
@@ -560,4 +572,4 @@ def apply_override(raw: Raw, item: str) -> None:
         cur = box.setdefault(k, {}) if isinstance(box, dict) else box[k]
     box, k = _slot(cur, tokens[-1], key)
     box[k] = value
-    log.debug("override %s = %r", key, value)
+    log.debug("set %s = %r", key, value)

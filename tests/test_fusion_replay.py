@@ -189,7 +189,9 @@ def test_one_step_late_peer_records_equal_the_oracle_at_every_step(me: str) -> N
         if k % 20 == 0:
             held = [r for u in IDS for r in recs[u][:k]] + [recs[me][k]]
             assert_same(f.belief, fold(MODEL, held, k))
-        if k >= 2:  # the cheap path: back to the settled copy at k - 2, k - 1 redone
+        if k >= 2 and me == "uav-1":  # the peers' records sort after the own one: applied, nothing redone
+            assert f.stats["replayed_steps"] == 0 and f.stats["appended"] == 2 * (k - 1) + 2
+        elif k >= 2:  # the cheap path: back to the settled copy at k - 2, k - 1 redone
             assert f.stats["replayed_steps"] - before == 1
         lost_ids += lost
         complete.advance(MODEL, k)

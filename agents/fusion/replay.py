@@ -24,8 +24,11 @@ Theory of operation.
     d steps late d + 1 steps, instead of up to d + ``checkpoint_every``;
   - one "base" (see compaction).
 
-  A record whose step is at or before the last step folded (a late record)
-  marks the fold dirty from its step. The next :meth:`Replay.observe` (or
+  A record of the last step folded that sorts after every record folded
+  there (the usual case for a peer's record of the step before, one time in
+  two with two UAVs) is simply applied: the fold would apply it last. Any
+  other record whose step is at or before the last step folded (a late
+  record) marks the fold dirty from its step. The next :meth:`Replay.observe` (or
   :meth:`Replay.fold_to`) drops every checkpoint at or after the earliest
   dirty step, restores the newest one strictly before it (or starts from
   scratch if there is none), and replays forward step by step exactly as
@@ -238,7 +241,7 @@ class Replay:
         self._settled: tuple[int, Belief] | None = None
         self._base: tuple[int, Belief] | None = None
         self._view: tuple[int, list[Track]] = (-1, [])  # the confirmed tracks at the end of step k - 1
-        self.stats = {"rollbacks": 0, "replayed_steps": 0, "duplicates": 0, "stale": 0, "compactions": 0}
+        self.stats = {"appended": 0, "rollbacks": 0, "replayed_steps": 0, "duplicates": 0, "stale": 0, "compactions": 0}
 
     # -- the Fusion contract ----------------------------------------------
     def ingest(self, bundle: RadioBundle) -> None:
@@ -443,8 +446,22 @@ class Replay:
         bisect.insort(self._by_step.setdefault(rec.step, []), rec, key=_order)
         bisect.insort(self._keys, (rec.step, rec.origin, rec.seq))
         bisect.insort(self._seqs.setdefault(rec.origin, []), rec.seq)
-        if rec.step <= self._done and (self._dirty is None or rec.step < self._dirty):
+        if rec.step == self._done and self._dirty is None and self._by_step[rec.step][-1] is rec:
+            self._append(rec)
+        elif rec.step <= self._done and (self._dirty is None or rec.step < self._dirty):
             self._dirty = rec.step
+
+    def _append(self, rec: ObsRecord) -> None:
+        """A record of the last step folded that sorts after every record
+        folded there: the fold would apply it last, so apply it now (no
+        rollback); a checkpoint of that step is re-taken."""
+        self.belief.apply(self.model, rec)
+        self.stats["appended"] += 1
+        s = self._done
+        if s in self._ring:
+            self._ring[s] = self.belief.copy()
+        if self._settled is not None and self._settled[0] == s:
+            self._settled = (s, self._ring.get(s) or self.belief.copy())
 
     def _note_pose(self, uav: str, step: int, pose: Pose) -> None:
         if step >= self._poses.get(uav, (-1, pose))[0]:
