@@ -29,9 +29,10 @@ noisy. Keys (later work adds its own):
   chapter's grid;
 - ``replay_bytes_per_uav_step_median`` / ``consensus_bytes_per_uav_step_median``:
   radio bytes per UAV per step on the default mission with 30 % loss;
-- ``sweep_missions_per_minute``: default missions (2 x cores with ``--quick``,
-  else 4 x cores, different seeds) through ``swarm sweep``'s local pool on
-  every core, pool start-up included (``swarm.sweep.bench``).
+- ``sweep_missions_per_minute``, ``sweep_startup_s``, ``sweep_1000_missions_min``:
+  default missions through ``swarm sweep``'s local pool on every core; the
+  rate of a long sweep, with the pool's start-up measured apart
+  (``swarm.sweep.bench``).
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ from swarm.core import probmap, probmap_reference
 from swarm.core.camera import CameraPose, footprint_cells
 from swarm.core.grid import Grid
 from swarm.core.rng import rng_for
-from swarm.sweep.bench import sweep_missions_per_minute
+from swarm.sweep.bench import sweep_throughput
 
 
 def _median_s(fn: Callable[[], Any], repeats: int) -> float:
@@ -209,5 +210,5 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
     out.update(bench_zenoh(sc, out["mission_wall_s"]))
     out.update(bench_netem(sc, quick))
     out.update(bench_fusion(sc))
-    out["sweep_missions_per_minute"] = sweep_missions_per_minute(quick)
+    out.update(sweep_throughput(quick))
     return {k: (round(v, 9) if isinstance(v, float) else v) for k, v in out.items()}

@@ -56,7 +56,7 @@ class AgentReport:
             "map_crc32": self.map_crc32,
             "map_entropy_bits": self.map_entropy_bits,
             "radio_bytes": self.radio_bytes,
-            "radio_bytes_by_kind": bytes_by_kind(self.radio_bytes, self.radio_kinds),
+            **({"radio_bytes_by_kind": bytes_by_kind(self.radio_bytes, self.radio_kinds)} if self.q is not None else {}),
         }
 
 
@@ -81,7 +81,7 @@ class Recorder:
     _ospa: list[float] = field(default_factory=list)
     _tracked: list[float] = field(default_factory=list)
     _bytes: list[int] = field(default_factory=list)  # radio bytes, per UAV per step
-    _kinds: list[tuple[int, int, int, int]] = field(default_factory=list)  # their parts (AgentReport.radio_kinds)
+    _kinds: list[tuple[int, ...]] = field(default_factory=list)  # on metric steps: total, then its parts (radio_kinds)
     _disagreement: list[float] = field(default_factory=list)
     _oracle_error: list[float] = field(default_factory=list)
     last_reports: dict[str, AgentReport] = field(default_factory=dict)
@@ -111,7 +111,8 @@ class Recorder:
             self._ospa.append(ospa(est, truth.target_xy, OSPA_CUTOFF_M, OSPA_P))
             self._tracked.append(_tracked_fraction(est, truth.target_xy))
             self._bytes.append(rep.radio_bytes)
-            self._kinds.append(rep.radio_kinds)
+            if rep.q is not None:  # a metric step: the parts were measured
+                self._kinds.append((rep.radio_bytes, *rep.radio_kinds))
         self.last_reports.update(reports)
         row = _row(truth, reports, self.scenario.mission.dt_s)
         maps = {u: r.q for u, r in sorted(reports.items()) if r.q is not None}
@@ -132,12 +133,13 @@ class Recorder:
 
     def _mean_kinds(self) -> dict[str, float | None]:
         """Mean radio bytes per UAV per step, by what they carry
-        (``bytes_per_uav_step_<kind>``, RADIO_KINDS)."""
+        (``bytes_per_uav_step_<kind>``, RADIO_KINDS), over the metric steps
+        (the drivers measure the parts on those steps only)."""
         keys = [f"bytes_per_uav_step_{kind}" for kind in RADIO_KINDS]
-        if not self._bytes:
+        if not self._kinds:
             return dict.fromkeys(keys)
-        parts = np.mean(np.array(self._kinds, dtype=float), axis=0)
-        header = float(np.mean(self._bytes)) - float(parts.sum())
+        total, *parts = np.mean(np.array(self._kinds, dtype=float), axis=0)
+        header = float(total) - float(sum(parts))
         return dict(zip(keys, (round(header, 6), *(round(float(x), 6) for x in parts))))
 
     def stop_reached(self) -> bool:
@@ -205,6 +207,8 @@ class Recorder:
             **self._mean_kinds(),
             "ospa_mean_m": float(np.mean(self._ospa)) if self._ospa else None,
             "ospa_cutoff_m": OSPA_CUTOFF_M,
+            # the share of the targets some UAV detected at least once
+            "targets_found_fraction": len(self.first_detection) / len(self.target_ids) if self.target_ids else None,
             "tracked_fraction_mean": float(np.mean(self._tracked)) if self._tracked else None,
             "map_entropy_final": _final_entropy(final_maps, reps),
         }

@@ -18,6 +18,7 @@ wall-clock send time only when there is one (realtime mode).
 from __future__ import annotations
 
 import math
+import struct
 import zlib
 from dataclasses import dataclass, field
 from typing import Any, Callable
@@ -91,8 +92,16 @@ def _record(r: ObsRecord) -> list[Any]:
     """[origin, seq, step, numbers] or, not float32-exact, [origin, seq, step, numbers, 8];
     numbers: x, y, h, heading, pan, tilt, then the detections' x, y."""
     p, g = r.pose, r.gimbal
-    head = np.array([p.x_m, p.y_m, p.h_m, p.heading_rad, g.pan_rad, g.tilt_rad], dtype=float)
-    nums = np.concatenate((head, np.asarray(r.detections, dtype=float).ravel()))
+    head = (float(p.x_m), float(p.y_m), float(p.h_m), float(p.heading_rad), float(g.pan_rad), float(g.tilt_rad))
+    if len(r.detections) == 0:  # the common case, without numpy
+        try:
+            block = struct.pack("<6f", *head)
+        except OverflowError:
+            block = b""
+        if block and struct.unpack("<6f", block) == head:
+            return [r.origin, r.seq, r.step, block]
+        return [r.origin, r.seq, r.step, struct.pack("<6d", *head), 8]
+    nums = np.concatenate((np.array(head), np.asarray(r.detections, dtype=float).ravel()))
     with np.errstate(over="ignore", invalid="ignore"):
         f32 = nums.astype("<f4")
     if np.array_equal(f32.astype(float), nums):

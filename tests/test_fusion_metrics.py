@@ -72,3 +72,15 @@ def test_consensus_agrees_but_stays_away_from_the_oracle(lossy: dict) -> None:
     c, n = lossy["consensus"], lossy["none"]
     assert c["map_disagreement_mean"] < 0.5 * n["map_disagreement_mean"]  # agreement
     assert c["map_oracle_error_mean"] > 2 * lossy["replay"]["map_oracle_error_mean"]  # not the posterior
+
+
+def test_bytes_by_kind_say_what_each_strategy_sends(lossy: dict) -> None:
+    kinds = ("header", "own_records", "relayed_records", "digest", "map_cells")
+    by = {s: {k: m[f"bytes_per_uav_step_{k}"] for k in kinds} for s, m in lossy.items()}
+    assert by["none"]["own_records"] == by["none"]["relayed_records"] == by["none"]["map_cells"] == 0
+    assert by["broadcast"]["own_records"] > 30 and by["broadcast"]["relayed_records"] == by["broadcast"]["digest"] == 0
+    # replay relays what the loss took and carries its digest; consensus sends map cells
+    assert by["replay"]["relayed_records"] > 10 and by["replay"]["digest"] > 5
+    assert by["consensus"]["map_cells"] > 10 * by["consensus"]["own_records"] > 0
+    for strategy, parts in by.items():
+        assert all(v >= 0 for v in parts.values()) and 10 < parts["header"] < 60, (strategy, parts)

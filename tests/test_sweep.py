@@ -115,11 +115,18 @@ def test_the_aggregate_gives_each_point_its_mean_and_t_interval(small: tuple[int
 def test_plots_are_drawn_per_metric_and_swept_key(small: tuple[int, Path, Path]) -> None:
     _, _, out = small
     names = {p.name for p in (out / "plots").glob("*.png")}
-    for metric in ("ospa_mean_m", "map_disagreement_mean", "all_found", "bytes_per_uav_step_median"):
+    for metric in ("map_disagreement_mean", "bytes_per_uav_step_median"):
         assert {f"{metric}__vs__network.loss.png", f"{metric}__vs__fusion.strategy.png"} <= names
     assert not any(n.startswith("search_time_s") for n in names)  # no values: no figure
+    assert not any(n.startswith(("ospa_cutoff_m", "steps__")) for n in names)  # constants: no figure
+    with open(out / "aggregate.csv", newline="") as fh:
+        means: dict[str, set[str]] = {}
+        for row in csv.DictReader(fh):
+            means.setdefault(row["metric"], set()).add(row["mean"])
+    for metric, values in means.items():  # a figure exactly where the means differ
+        assert (f"{metric}__vs__fusion.strategy.png" in names) == (len(values - {""}) > 1), metric
     assert all((out / "plots" / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for n in names)
-    (out / "plots" / "ospa_mean_m__vs__network.loss.png").unlink()
+    (out / "plots" / "map_disagreement_mean__vs__network.loss.png").unlink()
     assert main(["plot", str(out)]) == 0
     assert {p.name for p in (out / "plots").glob("*.png")} == names
 

@@ -6,7 +6,9 @@ line per combination of the other swept keys' values, the 95 % interval as a
 shaded band. A key whose values all read as numbers is plotted on a numeric
 axis in increasing order; any other key (strings, arrays) is categorical, at
 positions 0..n-1 in the sweep's order, labelled with the values. Points with
-no value (n = 0) are left out of their line. Units come from the names'
+no value (n = 0) are left out of their line; a measure with no value, or
+the same mean at every point (a constant such as ``ospa_cutoff_m``), gets
+no figure. Units come from the names'
 suffixes (``_s`` seconds, ``_m`` metres, ...). Figures of this kind that were
 not drawn this time (a measure that is gone) are removed.
 """
@@ -28,7 +30,12 @@ UNITS = {  # names whose unit their suffix does not say
     "all_found": "fraction of runs",
     "steps": "steps",
     "bytes_per_uav_step_median": "B",
-    "bytes_per_uav_step_by_kind": "B",
+    "bytes_per_uav_step_header": "B",
+    "bytes_per_uav_step_own_records": "B",
+    "bytes_per_uav_step_relayed_records": "B",
+    "bytes_per_uav_step_digest": "B",
+    "bytes_per_uav_step_map_cells": "B",
+    "targets_found_fraction": "fraction",
     "tracked_fraction_mean": "fraction",
     "map_entropy_final": "bits per cell",
     "map_disagreement_mean": "probability",
@@ -129,7 +136,7 @@ def draw_plots(out: Path) -> list[Path]:
     metrics = list(dict.fromkeys(r["metric"] for r in rows))
     for metric in metrics:
         mrows = [r for r in rows if r["metric"] == metric]
-        if all(r["mean"] == "" for r in mrows):
+        if len({r["mean"] for r in mrows} - {""}) < 2:  # no value, or the same everywhere: nothing to show
             continue
         for key in keys:
             if len({r[key] for r in mrows}) < 2:
