@@ -4,7 +4,7 @@
               [--seed N] [--set KEY=VALUE ...] [--out DIR]
     swarm sweep SWEEP.toml [--out DIR] [--jobs N] [--runner inproc|zenoh] [--scheduler ADDRESS]
                               run a parameter sweep (see swarm.sweep); resumes where it stopped
-    swarm plot DIR            draw a sweep's figures from DIR/aggregate.csv
+    swarm plot DIR [--panel KEY=METRIC,...]   draw a sweep's figures from DIR/aggregate.csv
     swarm scenario            print the built-in default scenario (commented TOML)
     swarm bench               print the benchmark figures as one JSON object
     swarm router [--listen ENDPOINT]
@@ -68,6 +68,8 @@ def _parser() -> argparse.ArgumentParser:
                        help="run FUNCTION(scenario, run_dir) -> summary instead of the runner's mission")
     plot = sub.add_parser("plot", help="draw a sweep's figures from its aggregate.csv")
     plot.add_argument("dir", help="the sweep's folder")
+    plot.add_argument("--panel", metavar="KEY=METRIC,METRIC,...",
+                      help="also one figure of these measures against the swept KEY (plots/panel__vs__KEY.png)")
     sub.add_parser("scenario", help="print the built-in default scenario")
     bench = sub.add_parser("bench", help="print benchmark figures as JSON")
     bench.add_argument("--quick", action="store_true", help="fewer repeats (for a smoke check)")
@@ -148,10 +150,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from swarm.sweep.plot import draw_plots
+    from swarm.sweep.plot import draw_panel, draw_plots
 
     try:
         paths = draw_plots(Path(args.dir))
+        if args.panel:
+            key, sep, metrics = args.panel.partition("=")
+            if not sep:
+                raise ValueError(f"--panel takes KEY=METRIC,METRIC,..., got {args.panel!r}")
+            paths.append(draw_panel(Path(args.dir), key, [m for m in metrics.split(",") if m]))
     except (OSError, ValueError) as e:
         print(f"swarm: cannot plot {args.dir}: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT

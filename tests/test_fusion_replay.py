@@ -478,9 +478,25 @@ def test_the_ring_is_bounded_and_older_records_replay_from_scratch() -> None:
             held.append(recs["uav-2"][3])
         f.observe(k, recs["uav-1"][k])
         held.append(recs["uav-1"][k])
-        assert f.store_size()[1] <= 3 + 1  # the ring and the settled copy
+        assert f.store_size()[1] <= 3 + f.dense_steps + 1  # the sparse ring, the dense window, the settled copy
+    assert f.dense_steps == 24 and f.store_size()[1] == 3 + 24  # the settled copy is one of the dense ones
     assert f.stats["replayed_steps"] == 60
     assert_same(f.belief, fold(MODEL, held, 60))
+
+
+def test_a_record_within_the_dense_window_replays_from_the_step_before_it() -> None:
+    recs = straight_records(40)
+    f = Replay(MODEL, "uav-1", IDS)
+    held = []
+    for k in range(40):
+        if k == 39:  # the peer's record of step 23, 16 steps late: back to the checkpoint of step 22
+            f.ingest(bundle("uav-2", 38, [recs["uav-2"][23]]))
+            held.append(recs["uav-2"][23])
+        before = f.stats["replayed_steps"]
+        f.observe(k, recs["uav-1"][k])
+        held.append(recs["uav-1"][k])
+    assert f.stats["replayed_steps"] - before == 38 - 22
+    assert_same(f.belief, fold(MODEL, held, 39))
 
 
 def test_an_unheard_uav_blocks_compaction() -> None:

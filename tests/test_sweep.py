@@ -131,6 +131,19 @@ def test_plots_are_drawn_per_metric_and_swept_key(small: tuple[int, Path, Path])
     assert {p.name for p in (out / "plots").glob("*.png")} == names
 
 
+def test_a_panel_puts_several_measures_against_one_key(small: tuple[int, Path, Path],
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    _, _, out = small
+    assert main(["plot", str(out), "--panel", "network.loss=map_disagreement_mean,bytes_per_uav_step_median"]) == 0
+    panel = out / "plots" / "panel__vs__network.loss.png"
+    assert panel.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["plot", str(out), "--panel", "network.loss=no_such_measure"]) == 2
+    assert "no_such_measure" in capsys.readouterr().err
+    assert main(["plot", str(out), "--panel", "mission.dt_s=steps"]) == 2
+    assert "'mission.dt_s' is not a swept key" in capsys.readouterr().err
+    assert panel.exists()  # a later plain plot keeps it
+
+
 def test_a_dask_cluster_gives_the_same_results(small: tuple[int, Path, Path], tmp_path: Path) -> None:
     from distributed import LocalCluster
 

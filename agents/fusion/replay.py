@@ -14,8 +14,9 @@ Theory of operation.
 * **Checkpoints and rollback.** The fold keeps copies of the belief at the
   END of some steps (all records of the step applied):
 
-  - a ring: steps that are multiples of ``checkpoint_every``, the newest
-    ``checkpoints`` of them;
+  - a ring: every one of the newest ``DENSE_STEPS`` steps (fewer for maps
+    over ``DENSE_BYTES / DENSE_STEPS`` bytes), and the steps that are
+    multiples of ``checkpoint_every``, the newest ``checkpoints`` of them;
   - one "settled" copy, at the step S = min(k - 1, newest step held of every
     live peer), where a peer is live while its newest record held is at most
     ``checkpoint_every`` steps old. A peer's next record is normally its
@@ -132,6 +133,11 @@ BUNDLE_BYTES = 1 + 3 + 8 + 2 + (2 + INT_BYTES) + 2 + (2 + 3)
 POSE_BYTES = 2 + 2 + 4 * 4  # "p" (float32), sent only without the sender's own record of the step
 DIGEST_BYTES = 3  # the "dg" key; + its list header + the entries
 DIGEST_ENTRY_BYTES = 1 + INT_BYTES  # [origin, seq]; + the origin
+# checkpoints at every one of the newest DENSE_STEPS steps (fewer if the map is
+# large: at most DENSE_BYTES of them), so that a record d steps late replays
+# d + 1 steps, not up to d + checkpoint_every
+DENSE_STEPS = 24
+DENSE_BYTES = 4 << 20
 MAX_DOUBLINGS = 2  # of the resend interval of a record a peer may hold above a gap
 
 Key = tuple[str, int]  # (origin, seq)
@@ -212,6 +218,7 @@ class Replay:
         self.uav_ids = tuple(sorted(set(uav_ids) | {uav_id}))
         self.budget_bytes = budget_bytes
         self.checkpoint_every, self.checkpoints = checkpoint_every, checkpoints
+        self.dense_steps = min(DENSE_STEPS, DENSE_BYTES // max(1, Belief.initial(model).q.nbytes))
         self.resend_after, self.relay_grace = resend_after, relay_grace
         self.head_resend_after = max(1, resend_after // 2)
         self.gone_after = resend_after << (MAX_DOUBLINGS + 1)
@@ -498,10 +505,14 @@ class Replay:
 
     def _checkpoint(self, s: int, belief: Belief, settle: int | None) -> None:
         copy = None
-        if s % self.checkpoint_every == 0:
+        if s % self.checkpoint_every == 0 or self.dense_steps:
             copy = self._ring[s] = belief.copy()
-            while len(self._ring) > self.checkpoints:
-                del self._ring[min(self._ring)]
+            every, window = self.checkpoint_every, s - self.dense_steps  # the dense window: steps > window
+            for t in [t for t in self._ring if t % every and t <= window]:
+                del self._ring[t]
+            sparse = sorted(t for t in self._ring if t % every == 0 and t <= window)
+            for t in sparse[: max(0, len(sparse) - self.checkpoints)]:
+                del self._ring[t]
         if s == settle:
             self._settled = (s, copy if copy is not None else belief.copy())
 

@@ -9,6 +9,8 @@ The area ``0 <= x <= B_x, 0 <= y <= B_y`` is cut into square cells of side
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -53,9 +55,9 @@ class Grid:
     ) -> tuple[slice, slice]:
         """Row and column slices of the cells whose centres may lie within
         ``radius_m`` of ``centre_xy`` (a bounding box, clipped to the grid)."""
-        cx, cy = centre_xy
-        ix0 = max(int(np.floor((cx - radius_m) / self.cell_m)), 0)
-        ix1 = min(int(np.ceil((cx + radius_m) / self.cell_m)) + 1, self.nx)
-        iy0 = max(int(np.floor((cy - radius_m) / self.cell_m)), 0)
-        iy1 = min(int(np.ceil((cy + radius_m) / self.cell_m)) + 1, self.ny)
+        cx, cy = float(centre_xy[0]), float(centre_xy[1])
+        ix0 = max(math.floor((cx - radius_m) / self.cell_m), 0)
+        ix1 = min(math.ceil((cx + radius_m) / self.cell_m) + 1, self.nx)
+        iy0 = max(math.floor((cy - radius_m) / self.cell_m), 0)
+        iy1 = min(math.ceil((cy + radius_m) / self.cell_m) + 1, self.ny)
         return slice(iy0, max(iy1, iy0)), slice(ix0, max(ix1, ix0))

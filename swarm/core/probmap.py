@@ -252,12 +252,18 @@ def bayes_no_detection(
     flat = q.reshape(-1)
     idx = np.asarray(flat_cells, dtype=np.intp)
     v = flat[idx]
+    if alpha == 1.0 and beta == 0.0:  # the chapter's sensor: 0 / (1 - q) is exactly 0, and 0 / 0 -> 0.5
+        flat[idx] = np.where(v == 1.0, UNKNOWN, 0.0)
+        return
     num = (1.0 - alpha) * v  # section 14.3.2 (Bayes, no detection)
     den = num + (1.0 - beta) * (1.0 - v)
     ok = den != 0.0
     out = np.full_like(v, UNKNOWN)  # 0/0: contradiction -> unknown
     np.divide(num, den, out=out, where=ok)
     flat[idx] = out
+
+
+G_RIM = math.exp(-4.5)  # the Gaussian at 3 sigma
 
 
 def imprint(
@@ -274,8 +280,14 @@ def imprint(
     dy = grid.centres_y[sy] - centre_xy[1]
     d2 = dy[:, None] ** 2 + dx[None, :] ** 2
     inside = d2 <= radius * radius
-    g_rim = math.exp(-4.5)
-    g = np.exp(-d2 / (2.0 * sigma_m * sigma_m))
-    value = np.clip(0.5 + 0.5 * (g - g_rim) / (1.0 - g_rim), 0.5, 1.0)
-    block = q[sy, sx]
-    block[inside] = value[inside]
+    # in place, operation for operation: clip(0.5 + 0.5 (g - g_rim) / (1 - g_rim), 0.5, 1),
+    # g = exp(-d2 / (2 sigma^2))
+    v = np.negative(d2)
+    v /= 2.0 * sigma_m * sigma_m
+    np.exp(v, out=v)
+    v -= G_RIM
+    v *= 0.5
+    v /= 1.0 - G_RIM
+    v += 0.5
+    np.clip(v, 0.5, 1.0, out=v)
+    np.copyto(q[sy, sx], v, where=inside)

@@ -131,6 +131,8 @@ def gated_assignment(d2: np.ndarray, gate_chi2: float) -> list[tuple[int, int]]:
     of admissible pairs; those left on a gated-out pair are dropped."""
     if d2.size == 0:
         return []
+    if d2.shape == (1, 1):  # one track, one detection: the pair if it is inside the gate
+        return [(0, 0)] if d2[0, 0] <= gate_chi2 else []
     admissible = d2 <= gate_chi2
     big = 2.0 * (min(d2.shape) + 1) * max(float(gate_chi2), 1.0) + 1.0
     cost = np.where(admissible, d2, big)
@@ -206,6 +208,8 @@ class Tracker:
 
     def _merge(self, tracks: list[Track]) -> list[Track]:
         """Drop tracks that duplicate a stronger one (more hits, then earlier id)."""
+        if len(tracks) < 2:
+            return tracks
         order = sorted(tracks, key=lambda t: (-t.hits, t.id))
         kept: list[Track] = []
         for t in order:

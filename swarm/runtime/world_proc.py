@@ -136,20 +136,26 @@ class WorldProcess:
 
     async def _lockstep_step(self) -> None:
         k = self.side.step
+        t0 = time.perf_counter()
         obs = self._publish_obs()
         self.cmds = {}
+        t1 = time.perf_counter()
 
         def ready() -> bool:
             self._pump(k)
             return self.stop.is_set() or all(u in self.cmds or u in self.members.dead for u in obs)
 
         await wait_for(self.notify, ready, STEP_TIMEOUT_S, lambda: f"the commands of step {k} from {sorted(set(obs) - set(self.cmds))}")
+        t2 = time.perf_counter()
         if self.stop.is_set():
             return
         for uid in sorted(set(obs) - set(self.cmds)):
             log.warning("%s died at step %d", uid, k)
             self.side.kill(uid)
         self._finish(obs)
+        # where a lockstep step's wall time goes: the world's own work, and its wait for the commands
+        self.runtime["world_busy_s"] = self.runtime.get("world_busy_s", 0.0) + (t1 - t0) + (time.perf_counter() - t2)
+        self.runtime["world_wait_s"] = self.runtime.get("world_wait_s", 0.0) + (t2 - t1)
 
     async def _realtime_step(self) -> None:
         k = self.side.step

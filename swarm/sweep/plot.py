@@ -91,14 +91,18 @@ def _lines(rows: list[dict[str, str]], key: str, others: list[str]) -> dict[str,
     return lines
 
 
-def _figure(rows: list[dict[str, str]], metric: str, key: str, others: list[str], path: Path) -> None:
+def _pyplot():  # noqa: ANN202
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def _draw(ax, rows: list[dict[str, str]], metric: str, key: str, others: list[str]) -> None:  # noqa: ANN001
+    """One measure's lines and bands against ``key`` on ``ax``."""
     values, xs, numeric = _axis(rows, key)
-    fig, ax = plt.subplots(figsize=(7, 4.5))
     for i, (name, line) in enumerate(_lines(rows, key, others).items()):
         pts = sorted(((xs[r[key]], float(r["mean"]), float(r["ci95_low"]), float(r["ci95_high"]))
                       for r in line if r["mean"] != ""))
@@ -112,15 +116,52 @@ def _figure(rows: list[dict[str, str]], metric: str, key: str, others: list[str]
         ax.set_xlim(-0.5, len(values) - 0.5)
     ax.set_xlabel(label(key))
     ax.set_ylabel(label(metric))
+    ax.grid(True, alpha=0.3)
+
+
+def _save(fig, path: Path) -> None:  # noqa: ANN001
+    tmp = path.with_name(f".{path.name}.tmp")
+    fig.savefig(tmp, format="png", dpi=90)
+    _pyplot().close(fig)
+    os.replace(tmp, path)
+
+
+def _figure(rows: list[dict[str, str]], metric: str, key: str, others: list[str], path: Path) -> None:
+    fig, ax = _pyplot().subplots(figsize=(7, 4.5))
+    _draw(ax, rows, metric, key, others)
     ax.set_title(f"{metric} vs {key}\nmean and 95 % interval over seeds", fontsize="medium")
     if others:
         ax.legend(fontsize="small")
-    ax.grid(True, alpha=0.3)
     fig.subplots_adjust(left=0.14, right=0.97, bottom=0.13, top=0.88)  # fixed: tight_layout draws twice
-    tmp = path.with_name(f".{path.name}.tmp")
-    fig.savefig(tmp, format="png", dpi=90)
-    plt.close(fig)
-    os.replace(tmp, path)
+    _save(fig, path)
+
+
+def draw_panel(out: Path, key: str, metrics: list[str], title: str = "") -> Path:
+    """Several measures against one swept key, side by side with one legend:
+    ``plots/panel__vs__<key>.png``."""
+    keys, rows = read_aggregate(out / AGGREGATE)
+    if key not in keys:
+        raise ValueError(f"{key!r} is not a swept key of {out} (swept: {', '.join(keys)})")
+    known = {r["metric"] for r in rows}
+    if not metrics or any(m not in known for m in metrics):
+        raise ValueError(f"unknown measure in {metrics}; the sweep has: {', '.join(sorted(known))}")
+    cols = min(len(metrics), 3)
+    n_rows = -(-len(metrics) // cols)
+    fig, axes = _pyplot().subplots(n_rows, cols, figsize=(4.6 * cols, 3.6 * n_rows), squeeze=False)
+    others = [k for k in keys if k != key]
+    for ax, metric in zip(axes.flat, metrics):
+        _draw(ax, [r for r in rows if r["metric"] == metric], metric, key, others)
+    for ax in list(axes.flat)[len(metrics):]:
+        ax.set_visible(False)
+    handles, names = axes.flat[0].get_legend_handles_labels()
+    if names:
+        fig.legend(handles, names, loc="lower center", ncol=min(len(names), 4), fontsize="small")
+    fig.suptitle(title or f"{out.name}: mean and 95 % interval over seeds", fontsize="medium")
+    fig.tight_layout(rect=(0, 0.07 if names else 0, 1, 0.95))
+    (out / PLOTS).mkdir(exist_ok=True)
+    path = out / PLOTS / f"panel__vs__{_safe(key)}.png"
+    _save(fig, path)
+    return path
 
 
 def _safe(name: str) -> str:
@@ -144,7 +185,7 @@ def draw_plots(out: Path) -> list[Path]:
             path = plots / f"{_safe(metric)}__vs__{_safe(key)}.png"
             _figure(mrows, metric, key, [k for k in keys if k != key], path)
             drawn.append(path)
-    for stale in set(plots.glob("*__vs__*.png")) - set(drawn):  # from an earlier sweep's measures
+    for stale in set(plots.glob("*__vs__*.png")) - set(drawn) - set(plots.glob("panel__vs__*.png")):  # from an earlier sweep's measures
         stale.unlink()
     log.info("%d plots in %s", len(drawn), plots)
     return drawn
