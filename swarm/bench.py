@@ -12,7 +12,9 @@ noisy. Keys (later work adds its own):
 - ``transcription_chapter_s``: a direct cell-by-cell transcription of the
   chapter's equations on the chapter's grid;
 - ``mission_realtime_factor``: simulated over wall time of the default
-  mission in process;
+  mission in process (``replay``, the default strategy);
+  ``mission_realtime_factor_broadcast`` the same with the chapter's
+  ``broadcast``;
 - ``zenoh_vs_inproc_wall_ratio``: the default mission's wall time in
   lockstep over Zenoh (world and agents as processes, swarm start-up
   excluded) over the in-process driver's, measured back to back;
@@ -23,7 +25,8 @@ noisy. Keys (later work adds its own):
 - ``netem_decision_us``: one link decision of the ``contested`` profile
   (every impairment on); ``netem_decision_ideal_us`` with every one off;
 - ``netem_on_vs_off_wall_ratio``: the default mission in process with the
-  ``lossy`` profile over the same with ``ideal`` links;
+  ``lossy`` profile over the same with ``ideal`` links, with ``broadcast``
+  (whose work does not grow with loss, so the ratio is netem's own cost);
 - ``replay_late_record_ms``: the ``replay`` strategy folding in a record 60
   steps late (the step that takes it, rollback and replay included) on the
   chapter's grid;
@@ -122,7 +125,10 @@ def bench_mission(sc: scn.Scenario, repeats: int = 3) -> dict[str, float]:
     runs = [run_inproc(sc) for _ in range(repeats)]
     wall_s = statistics.median(r.wall_time_s for r in runs)
     sim_s = len(runs[0].recorder.rows) * sc.mission.dt_s
-    return {"mission_wall_s": wall_s, "mission_realtime_factor": sim_s / wall_s}
+    chapter = scn.load(None, ["fusion.strategy=broadcast"])
+    broadcast_s = statistics.median(run_inproc(chapter).wall_time_s for _ in range(repeats))
+    return {"mission_wall_s": wall_s, "mission_realtime_factor": sim_s / wall_s,
+            "mission_realtime_factor_broadcast": sim_s / broadcast_s}
 
 
 def bench_zenoh(sc: scn.Scenario, inproc_wall_s: float) -> dict[str, Any]:
@@ -161,8 +167,8 @@ def bench_netem(sc: scn.Scenario, quick: bool) -> dict[str, float]:
         for seq in range(n):
             model.decide("uav-1", "uav-2", seq, seq * 0.3, 300, 700.0)
         out[key] = (time.perf_counter() - t0) / n * 1e6
-    off = run_inproc(sc).wall_time_s
-    on = run_inproc(scn.load(None, ["network.profile=lossy"])).wall_time_s
+    off = run_inproc(scn.load(None, ["fusion.strategy=broadcast"])).wall_time_s
+    on = run_inproc(scn.load(None, ["fusion.strategy=broadcast", "network.profile=lossy"])).wall_time_s
     out["netem_on_vs_off_wall_ratio"] = on / off
     return out
 

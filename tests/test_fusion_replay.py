@@ -470,16 +470,17 @@ def test_compaction_keeps_the_store_bounded_on_a_long_mission() -> None:
 
 def test_the_ring_is_bounded_and_older_records_replay_from_scratch() -> None:
     recs = straight_records(61)
-    f = Replay(MODEL, "uav-1", IDS, checkpoint_every=5, checkpoints=3)
+    f = Replay(MODEL, "uav-1", IDS, checkpoint_every=5, checkpoints=3, dense_steps=8)
     held = []
     for k in range(61):
-        if k == 60:  # older than the ring's oldest checkpoint (45)
+        if k == 60:  # older than the ring's oldest checkpoint (40)
             f.ingest(bundle("uav-2", 59, [recs["uav-2"][3]]))
             held.append(recs["uav-2"][3])
         f.observe(k, recs["uav-1"][k])
         held.append(recs["uav-1"][k])
         assert f.store_size()[1] <= 3 + f.dense_steps + 1  # the sparse ring, the dense window, the settled copy
-    assert f.dense_steps == 24 and f.store_size()[1] == 3 + 24  # the settled copy is one of the dense ones
+    assert f.store_size()[1] == 3 + 8  # 40, 45, 50 and the dense 53..60 (one of them the settled copy)
+    assert Replay(MODEL, "uav-1", IDS).dense_steps == 64  # the chapter's 78 kB map: the full DENSE_STEPS
     assert f.stats["replayed_steps"] == 60
     assert_same(f.belief, fold(MODEL, held, 60))
 

@@ -136,8 +136,8 @@ DIGEST_ENTRY_BYTES = 1 + INT_BYTES  # [origin, seq]; + the origin
 # checkpoints at every one of the newest DENSE_STEPS steps (fewer if the map is
 # large: at most DENSE_BYTES of them), so that a record d steps late replays
 # d + 1 steps, not up to d + checkpoint_every
-DENSE_STEPS = 24
-DENSE_BYTES = 4 << 20
+DENSE_STEPS = 64
+DENSE_BYTES = 8 << 20
 MAX_DOUBLINGS = 2  # of the resend interval of a record a peer may hold above a gap
 
 Key = tuple[str, int]  # (origin, seq)
@@ -211,6 +211,7 @@ class Replay:
         *,
         resend_after: int = 10,
         relay_grace: int = 2,
+        dense_steps: int | None = None,
     ) -> None:
         if checkpoint_every < 1 or checkpoints < 1 or resend_after < 1 or relay_grace < 0:
             raise ValueError("checkpoint_every, checkpoints and resend_after must be >= 1, relay_grace >= 0")
@@ -218,7 +219,9 @@ class Replay:
         self.uav_ids = tuple(sorted(set(uav_ids) | {uav_id}))
         self.budget_bytes = budget_bytes
         self.checkpoint_every, self.checkpoints = checkpoint_every, checkpoints
-        self.dense_steps = min(DENSE_STEPS, DENSE_BYTES // max(1, Belief.initial(model).q.nbytes))
+        if dense_steps is None:  # as many as fit in DENSE_BYTES, at most DENSE_STEPS
+            dense_steps = min(DENSE_STEPS, DENSE_BYTES // max(1, Belief.initial(model).q.nbytes))
+        self.dense_steps = dense_steps
         self.resend_after, self.relay_grace = resend_after, relay_grace
         self.head_resend_after = max(1, resend_after // 2)
         self.gone_after = resend_after << (MAX_DOUBLINGS + 1)
