@@ -39,6 +39,7 @@ from swarm.runtime.common import (
 from swarm.scenario import Scenario
 
 log = logging.getLogger(__name__)
+PROGRESS_EVERY_S = 0.05  # the launcher's progress line and test conditions need no more
 FINAL_TIMEOUT_S = 5.0
 DONE = "done"  # the reason of the world's own stop message
 
@@ -64,6 +65,8 @@ class WorldProcess:
         self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
         self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))
         self.runtime: dict[str, Any] = {}
+        self._progress_news: dict[str, Any] = {}
+        self._progress_at = -math.inf
 
     # --- inbound -------------------------------------------------------------
     def _pump(self, step: int) -> None:
@@ -109,6 +112,7 @@ class WorldProcess:
             while not self.side.done() and not self.stop.is_set():
                 await (self._lockstep_step() if self.mode == "lockstep" else self._realtime_step())
             wall_s = time.perf_counter() - started
+            self._publish_progress(force=True)  # the last step, whatever the rate limit held back
             self.interrupted = self.stop.is_set()
             self.bus.put(keys.ctl(self.run), wire.encode_ctl(wire.CtlMessage("stop", self.side.step, DONE)))
             await self._collect_finals()
@@ -184,7 +188,10 @@ class WorldProcess:
         )
         self._publish_progress()
 
-    def _publish_progress(self) -> None:
+    def _publish_progress(self, force: bool = False) -> None:
+        """The progress message, at most every PROGRESS_EVERY_S of wall time
+        unless something other than the step and time changed (a target
+        found, a mode, an agent gone, the search done) or ``force``."""
         rec = self.side.recorder
         last = rec.rows[-1] if rec.rows else {"agents": {}}
         body = {
@@ -197,6 +204,11 @@ class WorldProcess:
             "all_found": rec.all_found_step is not None,
             "search_done": rec.search_done_step is not None,
         }
+        news = {k: v for k, v in body.items() if k not in ("step", "t_s")}
+        now = time.perf_counter()
+        if not force and news == self._progress_news and now - self._progress_at < PROGRESS_EVERY_S:
+            return
+        self._progress_news, self._progress_at = news, now
         self.bus.put(keys.progress(self.run), wire.encode_progress(body))
 
     async def _collect_finals(self) -> None:
