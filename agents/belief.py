@@ -118,10 +118,8 @@ class Belief:
         initiated; each updated track imprinted on the map."""
         if len(rec.detections) == 0:
             return []
-        updated = model.tracker.update(self.tracks, self.step, rec.detections, rec.origin)
-        by_id = {t.id: t for t in self.tracks.tracks}
-        for tid in updated:
-            track = by_id[tid]
+        updated = model.tracker.update_tracks(self.tracks, self.step, rec.detections, rec.origin)
+        for track in updated:
             sigma = max(track.sigma_m, model.imprint_min_sigma_m)
-            probmap.imprint(self.q, model.grid, (float(track.x[0]), float(track.x[1])), sigma)
-        return updated
+            probmap.imprint(self.q, model.grid, (track.x.item(0), track.x.item(1)), sigma)
+        return [t.id for t in updated]

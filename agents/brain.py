@@ -46,6 +46,7 @@ from swarm.core.tracker import Track
 from swarm.scenario import Scenario, SearchArea
 
 PEER_TIMEOUT_S = 5.0
+SHARED_VIEW_TIMEOUT_S = 5.0  # replay: a UAV with a record held this recent counts in the assignment
 ORBIT_RANGE_FRACTION = 0.8  # the orbit stays within this share of the camera's ground radius
 
 
@@ -128,10 +129,9 @@ class AgentBrain:
         """The confirmed tracks and live UAVs (sorted, with positions) that
         the assignment is computed from: the strategy's shared view if it has
         one (``replay``), else this UAV's own tracks and newest poses."""
-        timeout = int(round(PEER_TIMEOUT_S / self.sc.mission.dt_s))
         shared = getattr(self.fusion, "shared_view", None)
         if shared is not None:
-            tracks, uavs = shared(step, timeout)
+            tracks, uavs = shared(step, int(round(SHARED_VIEW_TIMEOUT_S / self.sc.mission.dt_s)))
             return tracks, [(uid, p.xy) for uid, p in uavs]
         return self.confirmed_tracks(), self._live_uavs(step, pose)
 

@@ -56,8 +56,10 @@ class Grid:
         """Row and column slices of the cells whose centres may lie within
         ``radius_m`` of ``centre_xy`` (a bounding box, clipped to the grid)."""
         cx, cy = float(centre_xy[0]), float(centre_xy[1])
-        ix0 = max(math.floor((cx - radius_m) / self.cell_m), 0)
-        ix1 = min(math.ceil((cx + radius_m) / self.cell_m) + 1, self.nx)
-        iy0 = max(math.floor((cy - radius_m) / self.cell_m), 0)
-        iy1 = min(math.ceil((cy + radius_m) / self.cell_m) + 1, self.ny)
+        cell = self.cell_m
+        nx, ny = len(self.centres_x), len(self.centres_y)  # (cached) nx and ny without recomputing them
+        ix0 = max(math.floor((cx - radius_m) / cell), 0)
+        ix1 = min(math.ceil((cx + radius_m) / cell) + 1, nx)
+        iy0 = max(math.floor((cy - radius_m) / cell), 0)
+        iy1 = min(math.ceil((cy + radius_m) / cell) + 1, ny)
         return slice(iy0, max(iy1, iy0)), slice(ix0, max(ix1, ix0))

@@ -278,7 +278,7 @@ def imprint(
     sy, sx = grid.window(centre_xy, radius)
     dx = grid.centres_x[sx] - centre_xy[0]
     dy = grid.centres_y[sy] - centre_xy[1]
-    d2 = dy[:, None] ** 2 + dx[None, :] ** 2
+    d2 = np.add.outer(dy * dy, dx * dx)  # dy[:, None] ** 2 + dx[None, :] ** 2 (numpy squares as x * x)
     inside = d2 <= radius * radius
     # in place, operation for operation: clip(0.5 + 0.5 (g - g_rim) / (1 - g_rim), 0.5, 1),
     # g = exp(-d2 / (2 sigma^2))
@@ -289,5 +289,6 @@ def imprint(
     v *= 0.5
     v /= 1.0 - G_RIM
     v += 0.5
-    np.clip(v, 0.5, 1.0, out=v)
+    np.maximum(v, 0.5, out=v)  # the clip, without np.clip's Python-level wrapper: the same values
+    np.minimum(v, 1.0, out=v)
     np.copyto(q[sy, sx], v, where=inside)

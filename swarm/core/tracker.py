@@ -38,7 +38,9 @@ Theory of operation (PAPER.md section 4, the chapter's §14.3.2):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from operator import attrgetter
 
 import numpy as np
 from filterpy.kalman import predict as kf_predict
@@ -79,19 +81,19 @@ class Track:
     @property
     def sigma_m(self) -> float:
         """sqrt of the larger of the two position variances."""
-        return float(np.sqrt(max(self.P[0, 0], self.P[1, 1])))
+        var = max(self.P.item(0), self.P.item(5))  # P[0, 0], P[1, 1] as Python floats
+        # IEEE sqrt is correctly rounded, so math.sqrt equals np.sqrt bit for bit;
+        # np.sqrt's nan for a negative variance is kept (math.sqrt would raise).
+        return math.sqrt(var) if not var < 0.0 else math.nan
 
     def copy(self) -> Track:
         return Track(
-            id=self.id,
-            x=self.x.copy(),
-            P=self.P.copy(),
-            step=self.step,
-            born_step=self.born_step,
-            hits=self.hits,
-            confirmed=self.confirmed,
-            last_hit_step=self.last_hit_step,
-        )
+            self.id, self.x.copy(), self.P.copy(), self.step,
+            self.born_step, self.hits, self.confirmed, self.last_hit_step,
+        )  # fmt: skip
+
+
+_BY_ID = attrgetter("id")
 
 
 @dataclass
@@ -140,9 +142,59 @@ def gated_assignment(d2: np.ndarray, gate_chi2: float) -> list[tuple[int, int]]:
     return [(int(r), int(c)) for r, c in zip(rows, cols) if admissible[r, c]]
 
 
+def _line_pick(costs: list[float], gate_chi2: float) -> int | None:
+    """What :func:`gated_assignment` keeps of a single row (or column), for a
+    finite gate: -1 if no entry is inside the gate (whatever the solver
+    picks is dropped), else the index of the smallest admissible entry when
+    it is unique and finite (then it is the one optimum: gated-out entries
+    cost ``big`` > gate). None when that is not certain (a tie, or -inf):
+    the solver's own tie-breaking (or error) must decide."""
+    pick, best, tied = -1, math.inf, False
+    for i, d in enumerate(costs):
+        if d <= gate_chi2:  # admissible: never nan, and < inf as the gate is finite
+            if d < best:
+                pick, best, tied = i, d, False
+            elif d == best:
+                tied = True
+    if pick == -1:
+        return -1
+    return None if tied or not math.isfinite(best) else pick
+
+
+def _assign(d2: list[list[float]], n_det: int, gate_chi2: float) -> list[tuple[int, int]]:
+    """:func:`gated_assignment` over rows of floats; one track or one
+    detection is settled without the solver when :func:`_line_pick` is sure."""
+    if not d2 or n_det == 0:
+        return []
+    if (len(d2) == 1 or n_det == 1) and math.isfinite(gate_chi2):  # (an infinite gate makes ``big`` inf)
+        line = d2[0] if len(d2) == 1 else [row[0] for row in d2]
+        pick = _line_pick(line, gate_chi2)
+        if pick == -1:
+            return []
+        if pick is not None:
+            return [(0, pick)] if len(d2) == 1 else [(pick, 0)]
+    return gated_assignment(np.array(d2), gate_chi2)
+
+
+def _strength(t: Track) -> tuple[int, str]:
+    """Merge order: more hits first, then the earlier id."""
+    return -t.hits, t.id
+
+
+def _merge_key(t: Track) -> tuple[float, float, float, float, float]:
+    """(px, py, P00, P01, P11) as Python floats, for :meth:`Tracker._same_target`."""
+    x, P = t.x, t.P
+    return x.item(0), x.item(1), P.item(0), P.item(1), P.item(5)
+
+
 class Tracker:
     """Operations over a :class:`TrackerState`; holds only parameters and
-    the precomputed matrices ``A``, ``Q``, ``R``, ``C``."""
+    the precomputed matrices ``A``, ``Q``, ``R``, ``C``.
+
+    The hot path works on Python floats (``ndarray.item``) where the problem
+    is a handful of scalars: IEEE + - * / and sqrt round the same in Python
+    as in numpy, and the operations are written in numpy's order, so the
+    bits are the same without numpy's per-call overhead."""
 
     def __init__(self, params: TrackerParams) -> None:
         self.params = params
@@ -150,6 +202,9 @@ class Tracker:
         self.Q = white_accel_noise(params.dt_s, params.process_noise_mps2)
         self.R = params.meas_sigma_m**2 * np.eye(2)
         self.C = position_measurement()
+        self._r = params.meas_sigma_m**2  # R's diagonal
+        # a new track's P: diag(sigma_m^2, sigma_m^2, v0^2, v0^2), copied per birth
+        self._P0 = np.diag([params.meas_sigma_m**2] * 2 + [params.init_speed_sigma_mps**2] * 2)
 
     # -- prediction and deletion -------------------------------------------
 
@@ -161,21 +216,30 @@ class Tracker:
         for track in state.tracks:
             if track.step > step:
                 raise ValueError(f"track {track.id} is at step {track.step} > {step}")
+        A, Q = self.A, self.Q
         for track in state.tracks:
-            while track.step < step:
-                # x- = A x+,  P- = A P+ A' + Q
-                track.x, track.P = kf_predict(track.x, track.P, F=self.A, Q=self.Q)
-                track.step += 1
-        lost = [t for t in state.tracks if t.confirmed and self._is_lost(t)]
-        state.tracks = [t for t in state.tracks if not self._is_dead(t, step)]
+            if track.step < step:  # a track already at ``step`` is left alone
+                x, P = track.x, track.P
+                for _ in range(step - track.step):
+                    x, P = kf_predict(x, P, F=A, Q=Q)  # x- = A x+,  P- = A P+ A' + Q
+                track.x, track.P, track.step = x, P, step
+        lost: list[Track] = []
+        alive: list[Track] = []
+        for track in state.tracks:  # one pass: _is_lost once per track
+            is_lost = self._is_lost(track)
+            if track.confirmed and is_lost:
+                lost.append(track)
+            if not (is_lost or self._expired(track, step)):
+                alive.append(track)
+        state.tracks = alive
         return lost
 
     def _is_lost(self, track: Track) -> bool:
         return track.sigma_m > self.params.lost_sigma_m
 
-    def _is_dead(self, track: Track, step: int) -> bool:
-        expired = step - track.born_step >= self.params.confirm_window
-        return self._is_lost(track) or (not track.confirmed and expired)
+    def _expired(self, track: Track, step: int) -> bool:
+        """Still tentative after its confirmation window."""
+        return not track.confirmed and step - track.born_step >= self.params.confirm_window
 
     # -- measurement update --------------------------------------------------
 
@@ -187,40 +251,59 @@ class Tracker:
         Associated detections update their tracks (sequential KF updates if
         several batches arrive at one step); the others start tentative
         tracks. Returns the ids of the tracks this batch updated, in id order."""
+        return [t.id for t in self.update_tracks(state, step, detections, origin)]
+
+    def update_tracks(
+        self, state: TrackerState, step: int, detections: np.ndarray, origin: str
+    ) -> list[Track]:
+        """:meth:`update`, returning the updated tracks themselves (the
+        state's objects, in id order) rather than their ids."""
         z_all = np.asarray(detections, dtype=float).reshape(-1, 2)
         self._require_at(state, step)
-        d2 = self.mahalanobis2(state.tracks, z_all)
-        pairs = gated_assignment(d2, self.params.gate_chi2)
+        tracks = state.tracks
+        d2 = self._d2_rows(tracks, z_all)
+        pairs = _assign(d2, len(z_all), self.params.gate_chi2)
         assigned = {di for _, di in pairs}
-        near = (d2 <= self.params.birth_chi2).any(axis=0) if len(state.tracks) else np.zeros(len(z_all), bool)
+        birth_chi2 = self.params.birth_chi2
         births = [
             self._new_track(f"{origin}:{step}:{i}", z_all[i], step)
             for i in range(len(z_all))
-            if i not in assigned and not near[i]
+            if i not in assigned and not any(row[i] <= birth_chi2 for row in d2)  # not near a track
         ]
-        self._check_unique(state, births)
+        if births:
+            self._check_unique(state, births)
         for ti, di in pairs:
-            self._correct(state.tracks[ti], z_all[di], step)
-        updated = {state.tracks[ti].id for ti, _ in pairs}
-        state.tracks = self._merge(sorted(state.tracks + births, key=lambda t: t.id))
-        alive = {t.id for t in state.tracks}
-        return sorted(updated & alive)
+            self._correct(tracks[ti], z_all[di], step)
+        updated = {tracks[ti].id for ti, _ in pairs}
+        state.tracks = self._merge(sorted(tracks + births, key=_BY_ID))
+        return [t for t in state.tracks if t.id in updated] if updated else []
 
     def _merge(self, tracks: list[Track]) -> list[Track]:
-        """Drop tracks that duplicate a stronger one (more hits, then earlier id)."""
+        """Drop tracks that duplicate a stronger one (more hits, then earlier
+        id). ``tracks`` is in id order, and so is the result."""
         if len(tracks) < 2:
             return tracks
-        order = sorted(tracks, key=lambda t: (-t.hits, t.id))
         kept: list[Track] = []
-        for t in order:
-            if not any(self._same_target(t, k) for k in kept):
+        kept_keys: list[tuple[float, float, float, float, float]] = []
+        for t in sorted(tracks, key=_strength):
+            key = _merge_key(t)
+            for k in kept_keys:
+                if self._same_target(key, k):
+                    break
+            else:
                 kept.append(t)
-        return sorted(kept, key=lambda t: t.id)
+                kept_keys.append(key)
+        if len(kept) == len(tracks):  # none dropped: ``tracks`` is already the id-ordered answer
+            return tracks
+        return sorted(kept, key=_BY_ID)
 
-    def _same_target(self, a: Track, b: Track) -> bool:
-        """d^2 of the two positions under the sum of their covariances (2 x 2, written out)."""
-        y0, y1 = float(a.x[0] - b.x[0]), float(a.x[1] - b.x[1])
-        s00, s01, s11 = float(a.P[0, 0] + b.P[0, 0]), float(a.P[0, 1] + b.P[0, 1]), float(a.P[1, 1] + b.P[1, 1])
+    def _same_target(
+        self, a: tuple[float, float, float, float, float], b: tuple[float, float, float, float, float]
+    ) -> bool:
+        """d^2 of the two positions under the sum of their covariances (2 x 2,
+        written out), from two :func:`_merge_key` tuples."""
+        y0, y1 = a[0] - b[0], a[1] - b[1]
+        s00, s01, s11 = a[2] + b[2], a[3] + b[3], a[4] + b[4]
         d2 = (s11 * y0 * y0 - 2.0 * s01 * y0 * y1 + s00 * y1 * y1) / (s00 * s11 - s01 * s01)
         return d2 <= self.params.merge_chi2
 
@@ -235,6 +318,27 @@ class Tracker:
             det = a * c - b * b
             d2[i] = (c * y[:, 0] ** 2 - 2.0 * b * y[:, 0] * y[:, 1] + a * y[:, 1] ** 2) / det
         return d2
+
+    def _d2_rows(self, tracks: list[Track], z: np.ndarray) -> list[list[float]]:
+        """:meth:`mahalanobis2` as rows of Python floats, operation for
+        operation (numpy's ``y ** 2`` is ``y * y``). A singular S falls back to
+        numpy, whose inf / nan Python's division would raise on."""
+        zs = z.tolist()
+        r = self._r
+        rows = []
+        for track in tracks:
+            x, P = track.x, track.P
+            x0, x1 = x.item(0), x.item(1)
+            a, b, c = P.item(0) + r, P.item(1), P.item(5) + r  # S = C P- C' + R
+            det = a * c - b * b
+            if det == 0.0:
+                return self.mahalanobis2(tracks, z).tolist()
+            row = []
+            for z0, z1 in zs:
+                y0, y1 = z0 - x0, z1 - x1  # the innovation z - C x-
+                row.append((c * (y0 * y0) - 2.0 * b * y0 * y1 + a * (y1 * y1)) / det)
+            rows.append(row)
+        return rows
 
     def _correct(self, track: Track, z: np.ndarray, step: int) -> None:
         # L = P- C'(C P- C' + R)^-1,  x+ = x- + L (z - C x-),  P+ = (I - L C) P-
@@ -262,16 +366,14 @@ class Tracker:
 
     def _new_track(self, track_id: str, z: np.ndarray, step: int) -> Track:
         """x = (z, 0, 0), P = diag(sigma_m^2, sigma_m^2, v0^2, v0^2)."""
-        p = self.params
-        var = [p.meas_sigma_m**2] * 2 + [p.init_speed_sigma_mps**2] * 2
         return Track(
             id=track_id,
             x=np.array([z[0], z[1], 0.0, 0.0]),
-            P=np.diag(var),
+            P=self._P0.copy(),
             step=step,
             born_step=step,
             hits=1,
-            confirmed=p.confirm_hits <= 1,
+            confirmed=self.params.confirm_hits <= 1,
             last_hit_step=step,
         )
 
