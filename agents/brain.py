@@ -46,7 +46,13 @@ from swarm.core.tracker import Track
 from swarm.scenario import Scenario, SearchArea
 
 PEER_TIMEOUT_S = 5.0
-SHARED_VIEW_TIMEOUT_S = 5.0  # replay: a UAV with a record held this recent counts in the assignment
+# replay: a UAV with a record held this recent counts in the assignment. CHOICE,
+# from the study (experiments/REPORT.md): with 5 s, under an 800 m radio range
+# a peer out of reach for a while counted as gone, and UAVs flew after groups
+# that peer was watching, leaving their own areas unsearched (all targets
+# found in 4 runs of 10, against 8 with 30 s). A UAV that really died is
+# still counted for this long.
+SHARED_VIEW_TIMEOUT_S = 30.0
 ORBIT_RANGE_FRACTION = 0.8  # the orbit stays within this share of the camera's ground radius
 
 

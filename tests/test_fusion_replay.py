@@ -448,7 +448,8 @@ def test_compaction_keeps_the_store_bounded_on_a_long_mission() -> None:
     f = fusions["uav-1"]
     assert f.stats["compactions"] > 100 and f.stats["stale"] == 0
     assert peak[0] <= 3 * (f.checkpoint_every + 8), peak  # records: about 10 steps' worth
-    assert peak[1] <= 4, peak  # copies: the base, a ring entry or two, the settled one
+    # copies: the base, the settled one, and the dense window's since the last compaction (every 10 steps)
+    assert peak[1] <= f.checkpoint_every + 4, peak
     everything = {(r.origin, r.seq) for r in every(recs)}
     for g in fusions.values():  # all but the peers' records of the last step, still in flight
         held = g.holdings()
@@ -508,3 +509,25 @@ def test_an_unheard_uav_blocks_compaction() -> None:
             f.ingest(bundle("uav-2", k - 1, [recs["uav-2"][k - 1]], (("uav-1", k - 2), ("uav-2", k - 1))))
         f.observe(k, recs["uav-1"][k])
     assert f.stats["compactions"] == 0 and f.store_size()[0] == 40 + 39
+
+
+def test_the_shared_view_is_the_fold_of_the_step_before_and_the_recent_record_holders() -> None:
+    recs = straight_records(60)
+    f = Replay(MODEL, "uav-1", IDS)
+    for k in range(60):
+        if 0 < k <= 20:  # uav-3 falls silent after its record of step 19; uav-2 keeps coming
+            f.ingest(bundle("uav-3", k - 1, [recs["uav-3"][k - 1]]))
+        if k > 0:
+            f.ingest(bundle("uav-2", k - 1, [recs["uav-2"][k - 1]]))
+        f.observe(k, recs["uav-1"][k])
+    # at step 59, the view is the fold of step 58 (which holds no uav-3 record after 19)
+    held = [r for u in IDS for r in recs[u][: 59 if u != "uav-3" else 20]]
+    expected = MODEL.tracker.confirmed(fold(MODEL, held, 58).tracks)
+    tracks, uavs = f.shared_view(59, timeout_steps=50)
+    assert tracks and [t.id for t in tracks] == [t.id for t in expected]
+    assert all(a.x.tobytes() == b.x.tobytes() and a.P.tobytes() == b.P.tobytes() for a, b in zip(tracks, expected))
+    # each UAV at the pose of its newest record before step 59; uav-3's (of step 19) is 39 steps old
+    assert uavs == [("uav-1", recs["uav-1"][58].pose), ("uav-2", recs["uav-2"][58].pose),
+                    ("uav-3", recs["uav-3"][19].pose)]
+    assert [u for u, _ in f.shared_view(59, timeout_steps=30)[1]] == ["uav-1", "uav-2"]  # too old: left out
+    assert f.shared_view(58, timeout_steps=50) == ([], [])  # only the view of the step folded to

@@ -95,6 +95,8 @@ Theory of operation.
   A non-duplicate record at or before the base (it can only come from an
   origin outside the swarm's ids, or one numbering out of step order)
   cannot be folded and is dropped, counted in ``stats["stale"]``.
+  Compaction is tried at the steps that are multiples of
+  ``checkpoint_every`` (a pass scans the store).
 
 ``observe(k)`` returns the ids of the confirmed tracks that the fold deleted
 on its advance over the steps new to the belief (k - 1 to k when observe is
@@ -388,7 +390,8 @@ class Replay:
             self._checkpoint(s, belief, settle)
         self.stats["replayed_steps"] += max(0, min(self._done, step) - start)
         self.belief, self._done = belief, max(start, step)
-        self._compact()
+        if step % self.checkpoint_every == 0:  # often enough for memory; each pass scans the store
+            self._compact()
         return lost
 
     def shared_view(self, step: int, timeout_steps: int) -> tuple[list[Track], list[tuple[str, Pose]]]:
