@@ -245,12 +245,6 @@ def _dpoints(x: Any) -> np.ndarray:
     return np.array(pts, dtype=float).reshape(-1, 2)
 
 
-def _field(m: dict[str, Any], key: str) -> Any:
-    if key not in m:
-        raise WireError("schema", f"missing field {key!r}")
-    return m[key]
-
-
 def _drecord(x: Any) -> ObsRecord:
     items = _list(x, "record")
     if len(items) not in (4, 5) or (len(items) == 5 and items[4] != 8):
