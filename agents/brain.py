@@ -30,6 +30,7 @@ peer is live while its bundles keep arriving (heard within ``PEER_TIMEOUT_S``).
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -68,9 +69,14 @@ def own_record(uav_id: str, step: int, pose: Pose, gimbal: Gimbal, detections: n
     CHOICE: its numbers are rounded to float32 (at most 0.25 mm at 2.5 km,
     1e-7 rad), so the wire carries them in half the bytes and every holder,
     the UAV itself included, folds exactly the same values."""
-    head = np.array([pose.x_m, pose.y_m, pose.h_m, pose.heading_rad, gimbal.pan_rad, gimbal.tilt_rad])
-    r = [float(v) for v in head.astype(np.float32)]
-    dets = np.asarray(detections, dtype=float).reshape(-1, 2).astype(np.float32).astype(float)
+    head = (pose.x_m, pose.y_m, pose.h_m, pose.heading_rad, gimbal.pan_rad, gimbal.tilt_rad)
+    try:  # struct's float32 packing rounds to nearest, as numpy's cast does
+        r = list(struct.unpack("<6f", struct.pack("<6f", *head)))
+    except OverflowError:  # beyond float32's range: numpy's cast (to inf)
+        r = [float(v) for v in np.array(head).astype(np.float32)]
+    dets = np.asarray(detections, dtype=float).reshape(-1, 2)
+    if len(dets):
+        dets = dets.astype(np.float32).astype(float)
     return ObsRecord(uav_id, step, step, Pose(*r[:4]), Gimbal(r[4], r[5]), dets)
 
 
@@ -164,7 +170,7 @@ class AgentBrain:
             self.entered_area = True
         self.mode = "global_search" if self.entered_area else "fly_to_search_area"
         g = self.sc.guidance
-        v_g, _ = gd.goal_vector(xy, pose.heading_rad, self.segments, self.model.grid, self.belief.q * self.area_mask)
+        v_g, _ = gd.goal_vector(xy, pose.heading_rad, self.segments, self.model.grid, self.belief.q, self.area_mask)
         others = [p.xy for _, _, p in self._peers()]
         v_uav = gd.repulsion_vector(xy, others, g.uav_comfort_m)
         v_c = gd.unit(
@@ -175,8 +181,11 @@ class AgentBrain:
         return Command(self.id, step, heading, 0.0, 0.0)
 
     def _track(self, step: int, pose: Pose, members: list[Track]) -> Command:
-        centre = np.mean([t.x[:2] for t in members], axis=0)
-        velocity = np.mean([t.x[2:] for t in members], axis=0)
+        if len(members) == 1:  # the mean of one row is the row, bit for bit
+            centre, velocity = members[0].x[:2].copy(), members[0].x[2:].copy()
+        else:
+            centre = np.mean([t.x[:2] for t in members], axis=0)
+            velocity = np.mean([t.x[2:] for t in members], axis=0)
         speed = max(float(np.hypot(t.x[2], t.x[3])) for t in members)
         spec = self.spec
         max_r = ORBIT_RANGE_FRACTION * ground_radius_m(spec.altitude_m, spec.camera.range_m)

@@ -25,6 +25,8 @@ class Group:
 
 def group_targets(positions: np.ndarray, max_groups: int) -> list[Group]:
     """Split (N, 2) positions into at most ``max_groups`` groups."""
+    if len(positions) <= max(max_groups, 1):  # one group per point: its centre is the point
+        return [Group((i,), (float(positions[i, 0]), float(positions[i, 1]))) for i in range(len(positions))]
     groups: list[list[int]] = [[i] for i in range(len(positions))]
     while len(groups) > max(max_groups, 1):
         centres = np.array([positions[g].mean(axis=0) for g in groups])

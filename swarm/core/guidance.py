@@ -84,11 +84,13 @@ def goal_vector(
     segments: Segments,
     grid: Grid,
     score_map: np.ndarray,
+    mask: np.ndarray | None = None,
 ) -> tuple[Vec, int]:
     """``v_g``: toward the centroid of the segment with the largest mean score.
 
-    ``score_map`` is the probability map with cells outside the UAV's search
-    area set to 0; points off the map score 0. Ties (within 1e-9) go to the
+    ``score_map`` is the probability map, times ``mask`` if given (1 in the
+    UAV's search area, 0 outside; multiplied at the sampled cells only, the
+    same products as on the whole map); points off the map score 0. Ties (within 1e-9) go to the
     segment nearest the current heading. Returns (vector, segment index).
     """
     c, s = math.cos(heading_rad), math.sin(heading_rad)
@@ -97,7 +99,8 @@ def goal_vector(
     x, y = world[..., 0], world[..., 1]
     on_map = (x >= 0) & (y >= 0) & (x < grid.size_m[0]) & (y < grid.size_m[1])
     iy, ix = grid.index_of(x, y)
-    scores = np.where(on_map, score_map[iy, ix], 0.0).mean(axis=1)
+    sampled = score_map[iy, ix] if mask is None else score_map[iy, ix] * mask[iy, ix]
+    scores = np.where(on_map, sampled, 0.0).mean(axis=1)
     best = float(scores.max())
     candidates = np.flatnonzero(scores >= best - TIE_TOLERANCE)
     pick = int(candidates[np.argmin(np.abs(SEGMENT_BEARINGS_RAD[candidates]))])
