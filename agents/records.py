@@ -76,6 +76,22 @@ class RadioBundle:
     digest: tuple[tuple[str, int], ...] = ()
     cells: MapCells | None = None
 
+    @property
+    def own(self) -> ObsRecord | None:
+        """The sender's own record of the bundle's step, if it carries it."""
+        return sender_record(self.sender, self.step, self.records)
+
+    @property
+    def carries_pose(self) -> bool:
+        """Its own record is at its pose: the wire leaves the pose out."""
+        own = self.own
+        return own is not None and own.pose == self.pose
+
+
+def sender_record(sender: str, step: int, records: tuple[ObsRecord, ...]) -> ObsRecord | None:
+    """Among ``records``, the one ``sender`` made at ``step`` (None if absent)."""
+    return next((r for r in records if r.origin == sender and r.step == step), None)
+
 
 @dataclass(frozen=True)
 class Command:

@@ -152,6 +152,6 @@ def _one_step(k: int, side: WorldSide, brains: dict[str, AgentBrain], radio: Rad
         size = radio.send(k, bundle, positions)
         commands[uid] = cmd
         with_map = side.recorder.metric_step(k)
-        kinds = wire.radio_parts(bundle) if with_map else (0, 0, 0, 0)
+        kinds = wire.radio_parts(bundle) if with_map else None
         reports[uid] = report_of(uid, k, brain.mode, brain.confirmed_tracks(), brain.belief.q, size, with_map, kinds)
     side.finish(observations, commands, reports)

@@ -46,7 +46,7 @@ class AgentReport:
     map_crc32: str
     map_entropy_bits: float | None  # on the steps metrics are taken (None between them)
     radio_bytes: int = 0  # the encoded size of the radio bundle it sent at this step
-    radio_kinds: tuple[int, int, int, int] = (0, 0, 0, 0)  # of those: own records, relayed, digest, map cells
+    radio_kinds: tuple[int, int, int, int] | None = None  # of those: own records, relayed, digest, map cells (metric steps)
     q: np.ndarray | None = field(default=None, compare=False)  # its map, on the steps metrics are taken
 
     def as_row(self) -> dict[str, Any]:
@@ -56,7 +56,7 @@ class AgentReport:
             "map_crc32": self.map_crc32,
             "map_entropy_bits": self.map_entropy_bits,
             "radio_bytes": self.radio_bytes,
-            **({"radio_bytes_by_kind": bytes_by_kind(self.radio_bytes, self.radio_kinds)} if self.q is not None else {}),
+            **({"radio_bytes_by_kind": bytes_by_kind(self.radio_bytes, self.radio_kinds)} if self.radio_kinds else {}),
         }
 
 
@@ -111,7 +111,7 @@ class Recorder:
             self._ospa.append(ospa(est, truth.target_xy, OSPA_CUTOFF_M, OSPA_P))
             self._tracked.append(_tracked_fraction(est, truth.target_xy))
             self._bytes.append(rep.radio_bytes)
-            if rep.q is not None:  # a metric step: the parts were measured
+            if rep.radio_kinds is not None:  # measured on metric steps
                 self._kinds.append((rep.radio_bytes, *rep.radio_kinds))
         self.last_reports.update(reports)
         row = _row(truth, reports, self.scenario.mission.dt_s)
@@ -221,7 +221,7 @@ def bytes_by_kind(total: int, parts: tuple[int, ...]) -> dict[str, int]:
 
 def report_of(
     uid: str, step: int, mode: str, tracks: list[Any], q: np.ndarray, radio_bytes: int, with_map: bool,
-    radio_kinds: tuple[int, int, int, int] = (0, 0, 0, 0),
+    radio_kinds: tuple[int, int, int, int] | None = None,
 ) -> AgentReport:
     """An AgentReport from a brain's state (tracks: the confirmed ``Track``
     objects; ``with_map``: a metric step, the map goes along; ``radio_kinds``:

@@ -26,7 +26,7 @@ from typing import Any, Callable
 import msgpack
 import numpy as np
 
-from agents.records import MODES, Command, Gimbal, MapCells, ObsRecord, Pose, RadioBundle
+from agents.records import MODES, Command, Gimbal, MapCells, ObsRecord, Pose, RadioBundle, sender_record
 from swarm.recorder import AgentReport
 
 VERSION = 2
@@ -88,42 +88,37 @@ def _points(a: np.ndarray) -> list[list[float]]:
     return [[float(x), float(y)] for x, y in np.asarray(a, dtype=float).reshape(-1, 2)]
 
 
+def _float32_block(values: tuple[float, ...]) -> bytes | None:
+    """The values as little-endian float32, if every one is exactly a float32."""
+    fmt = f"<{len(values)}f"
+    try:
+        block = struct.pack(fmt, *values)
+    except OverflowError:
+        return None
+    return block if struct.unpack(fmt, block) == values else None
+
+
 def _record(r: ObsRecord) -> list[Any]:
     """[origin, seq, step, numbers] or, not float32-exact, [origin, seq, step, numbers, 8];
     numbers: x, y, h, heading, pan, tilt, then the detections' x, y."""
     p, g = r.pose, r.gimbal
-    head = (float(p.x_m), float(p.y_m), float(p.h_m), float(p.heading_rad), float(g.pan_rad), float(g.tilt_rad))
-    if len(r.detections) == 0:  # the common case, without numpy
-        try:
-            block = struct.pack("<6f", *head)
-        except OverflowError:
-            block = b""
-        if block and struct.unpack("<6f", block) == head:
-            return [r.origin, r.seq, r.step, block]
-        return [r.origin, r.seq, r.step, struct.pack("<6d", *head), 8]
-    nums = np.concatenate((np.array(head), np.asarray(r.detections, dtype=float).ravel()))
-    with np.errstate(over="ignore", invalid="ignore"):
-        f32 = nums.astype("<f4")
-    if np.array_equal(f32.astype(float), nums):
-        return [r.origin, r.seq, r.step, f32.tobytes()]
-    return [r.origin, r.seq, r.step, nums.astype("<f8").tobytes(), 8]
+    nums = (float(p.x_m), float(p.y_m), float(p.h_m), float(p.heading_rad), float(g.pan_rad), float(g.tilt_rad))
+    if len(r.detections):
+        nums += tuple(np.asarray(r.detections, dtype=float).ravel().tolist())
+    block = _float32_block(nums)
+    if block is not None:
+        return [r.origin, r.seq, r.step, block]
+    return [r.origin, r.seq, r.step, struct.pack(f"<{len(nums)}d", *nums), 8]
 
 
 def _pose32(p: Pose) -> list[float] | bytes:
     """A float32 block if every number is float32-exact, else float64 numbers."""
-    nums = np.array(_pose(p))
-    with np.errstate(over="ignore", invalid="ignore"):
-        f32 = nums.astype("<f4")
-    return f32.tobytes() if np.array_equal(f32.astype(float), nums) else _pose(p)
+    block = _float32_block(tuple(_pose(p)))
+    return block if block is not None else _pose(p)
 
 
 def _mode(mode: str) -> int | str:
     return MODES.index(mode) if mode in MODES else mode
-
-
-def _carries_pose(b: RadioBundle) -> bool:
-    """The bundle holds its sender's own record of its step, at its pose."""
-    return any(r.origin == b.sender and r.step == b.step and r.pose == b.pose for r in b.records)
 
 
 def _map(q: np.ndarray) -> dict[str, Any]:
@@ -153,7 +148,8 @@ def encode_cmd(m: CmdMessage) -> bytes:
     if r.map_entropy_bits is not None:
         report["e"] = r.map_entropy_bits
     report["b"] = r.radio_bytes
-    report["bk"] = list(r.radio_kinds)
+    if r.radio_kinds is not None:
+        report["bk"] = list(r.radio_kinds)
     if r.q is not None:
         report["q"] = _map(r.q)
     return _pack("cmd", {"u": c.uav, "s": c.step, "c": [c.heading_rad, c.pan_rad, c.tilt_rad], "r": report})
@@ -161,7 +157,7 @@ def encode_cmd(m: CmdMessage) -> bytes:
 
 def encode_radio(b: RadioBundle, sent_wall_s: float = 0.0) -> bytes:
     body: dict[str, Any] = {"u": b.sender, "s": b.step, "m": _mode(b.mode), "r": [_record(r) for r in b.records]}
-    if not _carries_pose(b):
+    if not b.carries_pose:
         body["p"] = _pose32(b.pose)
     if b.digest:
         body["dg"] = [[o, int(n)] for o, n in b.digest]
@@ -176,10 +172,10 @@ def radio_parts(b: RadioBundle) -> tuple[int, int, int, int]:
     """Bytes of a bundle's parts as :func:`encode_radio` writes them (keys
     included): its own records, relayed records, digest and map cells (the
     header is the rest: ids, step, mode, pose, framing)."""
-    own = relayed = 0
+    own_record, own, relayed = b.own, 0, 0
     for r in b.records:
         n = len(msgpack.packb(_record(r), use_bin_type=True))
-        if r.origin == b.sender and r.step == b.step:
+        if r is own_record:
             own += n
         else:
             relayed += n
@@ -278,7 +274,7 @@ def _bundle_pose(m: dict[str, Any], sender: str, step: int, records: tuple[ObsRe
         return Pose(*(_num(float(v), "pose") for v in nums))
     if "p" in m:
         return _dpose(m["p"])
-    own = next((r for r in records if r.origin == sender and r.step == step), None)
+    own = sender_record(sender, step, records)
     if own is None:
         raise WireError("schema", "missing field 'p' (and no own record of the step)")
     return own.pose
@@ -301,10 +297,13 @@ def _dcmd(m: dict[str, Any]) -> CmdMessage:
         (_str(t[0], "track id"), *_vec(t[1:], "track", 3)) for t in (_list(x, "track", 4) for x in _list(r["t"], "tracks"))
     )
     q = _dmap(r["q"]) if "q" in r else None
+    kinds = None
+    if "bk" in r:
+        own, relayed, digest, cells = (_int(x, "bytes by kind") for x in _list(r["bk"], "bytes by kind", 4))
+        kinds = (own, relayed, digest, cells)
     report = AgentReport(
         uav, step, _str(r["m"], "mode"), tracks, _str(r["h"], "digest"),
-        _num(r["e"], "entropy") if "e" in r else None, _int(r["b"], "bytes"),
-        tuple(_int(x, "bytes by kind") for x in _list(r["bk"], "bytes by kind", 4)), q,  # type: ignore[arg-type]
+        _num(r["e"], "entropy") if "e" in r else None, _int(r["b"], "bytes"), kinds, q,
     )
     return CmdMessage(Command(uav, step, heading, pan, tilt), report)
 

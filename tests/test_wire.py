@@ -268,6 +268,8 @@ CASES: list[tuple[str, str, bytes, str]] = [
     ("string-in-pose", "obs", mutate(OBS, setitem(("p", 1), "1.0")), "schema"),
     ("string-in-command", "cmd", mutate(CMD, setitem(("c", 0), "north")), "schema"),
     ("string-in-entropy", "cmd", mutate(CMD, setitem(("r", "e"), "0.5")), "schema"),
+    ("bytes-by-kind-of-3", "cmd", mutate(CMD, setitem(("r", "bk"), [1, 2, 3])), "schema"),
+    ("bytes-by-kind-negative", "cmd", mutate(CMD, setitem(("r", "bk"), [1, 2, 3, -4])), "schema"),
     ("string-as-step", "radio", mutate(RADIO, setitem(("s",), "12")), "schema"),
     ("bytes-in-detection", "obs", mutate(OBS, setitem(("d", 0, 1), b"\x00" * 8)), "schema"),
     ("none-in-gimbal", "obs", mutate(OBS, setitem(("g", 0), None)), "schema"),

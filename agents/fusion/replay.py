@@ -172,8 +172,7 @@ def header_size(sender: str, mode: str, digest: Sequence[tuple[str, int]], pose:
 
 def bundle_size(bundle: RadioBundle) -> int:
     """Estimated bytes of a radio bundle on the wire (no map cells)."""
-    own = any(r.origin == bundle.sender and r.step == bundle.step for r in bundle.records)
-    head = header_size(bundle.sender, bundle.mode, bundle.digest, pose=not own)
+    head = header_size(bundle.sender, bundle.mode, bundle.digest, pose=not bundle.carries_pose)
     return head + sum(record_size(r) for r in bundle.records)
 
 
@@ -513,12 +512,17 @@ class Replay:
         copy = None
         if s % self.checkpoint_every == 0 or self.dense_steps:
             copy = self._ring[s] = belief.copy()
-            every, window = self.checkpoint_every, s - self.dense_steps  # the dense window: steps > window
-            for t in [t for t in self._ring if t % every and t <= window]:
-                del self._ring[t]
-            sparse = sorted(t for t in self._ring if t % every == 0 and t <= window)
-            for t in sparse[: max(0, len(sparse) - self.checkpoints)]:
-                del self._ring[t]
+            # Steps are checkpointed one after the other (a rollback only drops
+            # the newest), so the one step leaving the dense window (steps >
+            # s - dense_steps) is s - dense_steps: dropped unless it is sparse,
+            # and then the sparse ones beyond the newest ``checkpoints`` go.
+            every, out = self.checkpoint_every, s - self.dense_steps
+            if out % every:
+                self._ring.pop(out, None)
+            else:
+                sparse = sorted(t for t in self._ring if t % every == 0 and t <= out)
+                for t in sparse[: max(0, len(sparse) - self.checkpoints)]:
+                    del self._ring[t]
         if s == settle:
             self._settled = (s, copy if copy is not None else belief.copy())
 

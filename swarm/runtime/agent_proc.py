@@ -194,7 +194,7 @@ class Agent:
         with_map = k % self.sc.metrics.every_steps == 0
         report = report_of(
             self.id, k, self.brain.mode, self.brain.confirmed_tracks(), self.brain.belief.q, len(radio), with_map,
-            wire.radio_parts(bundle) if with_map else (0, 0, 0, 0),
+            wire.radio_parts(bundle) if with_map else None,
         )
         self.bus.put(keys.radio(self.run, self.id), radio)
         self.bus.put(keys.cmd(self.run, self.id), wire.encode_cmd(wire.CmdMessage(cmd, report)))

@@ -6,9 +6,8 @@ same whether the sweep ran in one pass or was resumed, locally or on Dask.
 ``results.csv``: one row per run of the sweep whose file exists, in run order
 (points in sweep order, then seeds); columns: the swept keys, ``seed``,
 ``status``, ``search_time_s``, ``time_to_find_all_s``, ``all_found``, ``steps``,
-then every key of the summaries' ``metrics`` (sorted; a metric that is a table,
-such as ``bytes_per_uav_step_by_kind``, gives a column per key, named
-``bytes_per_uav_step_by_kind.header``). No wall-clock column
+then every key of the summaries' ``metrics`` (sorted; a metric that is a table
+gives a column per key, named ``<metric>.<key>``). No wall-clock column
 (``wall_time_s`` is in the run files only), so two sweeps of the same file give
 the same bytes. Floats are written as Python's shortest round-trip ``repr``,
 None as an empty cell, booleans as ``true``/``false``, arrays and tables as
@@ -86,8 +85,9 @@ def measures(pairs: Pairs) -> list[str]:
     return [*TOP_FIELDS, *metric_keys(pairs)]
 
 
-def value(summary: dict[str, Any], name: str) -> Any:
-    return summary[name] if name in TOP_FIELDS else metrics(summary).get(name)
+def values(summary: dict[str, Any]) -> dict[str, Any]:
+    """Every measure of a run by its column name: the top-level fields, then the metrics."""
+    return {**{name: summary[name] for name in TOP_FIELDS}, **metrics(summary)}
 
 
 def _csv(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
@@ -102,8 +102,8 @@ def results_csv(keys: Sequence[str], pairs: Pairs) -> str:
     names = measures(pairs)
     rows = []
     for job, rec in pairs:
-        ok = rec["status"] == "ok"
-        results = [cell(value(rec["summary"], m)) if ok else "" for m in names]
+        found = values(rec["summary"]) if rec["status"] == "ok" else {}
+        results = [cell(found.get(m)) for m in names]
         rows.append([*(cell(job.point[k]) for k in keys), str(job.seed), rec["status"], *results])
     return _csv([*keys, "seed", "status", *names], rows)
 
@@ -135,9 +135,9 @@ def aggregate_csv(sweep: Sweep, pairs: Pairs) -> str:
     names = measures(pairs)
     rows = []
     for index, point in enumerate(sweep.points):
-        oks = [rec["summary"] for job, rec in pairs if job.index == index and rec["status"] == "ok"]
+        oks = [values(rec["summary"]) for job, rec in pairs if job.index == index and rec["status"] == "ok"]
         for name in names:
-            present = [x for x in (number(value(s, name)) for s in oks) if x is not None]
+            present = [x for x in (number(v.get(name)) for v in oks) if x is not None]
             mean, lo, hi = ci95(present)
             rows.append([*(cell(point[k]) for k in sweep.keys), name, str(len(oks)), str(len(present)),
                          cell(mean), cell(lo), cell(hi)])
