@@ -30,6 +30,7 @@ from swarm.scenario import Scenario
 
 FOOTPRINT_CACHE = 256  # recent footprints kept (a step makes one per UAV; replays reuse them)
 FOOTPRINTS_PER_UAV = 96  # with many UAVs: enough for a replay of 90 steps
+IMPRINT_CACHE = 1024  # recent track imprints kept (the UAVs, the oracle and replays repeat them)
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,7 @@ class BeliefModel:
     imprint_min_sigma_m: float
     cameras: dict[str, tuple[float, float]]  # uav id -> (fov_rad, range_m)
     _footprints: dict[tuple[object, ...], np.ndarray] = field(default_factory=dict, compare=False, repr=False)
+    _imprints: dict[tuple[float, float, float], probmap.Imprint] = field(default_factory=dict, compare=False, repr=False)
 
     @classmethod
     def from_scenario(cls, sc: Scenario) -> "BeliefModel":
@@ -87,25 +89,41 @@ class BeliefModel:
             self._footprints[key] = cells
         return cells
 
+    def imprint(self, q: np.ndarray, centre_xy: tuple[float, float], sigma_m: float) -> None:
+        """:func:`probmap.imprint`, its values memoised on (centre, sigma) (oldest out first)."""
+        key = (centre_xy[0], centre_xy[1], sigma_m)
+        values = self._imprints.get(key)
+        if values is None:
+            values = probmap.imprint_values(self.grid, centre_xy, sigma_m)
+            if len(self._imprints) >= IMPRINT_CACHE:
+                del self._imprints[next(iter(self._imprints))]
+            self._imprints[key] = values
+        probmap.apply_imprint(q, values)
+
+
+ImprintKey = tuple[float, float, float]  # centre x, centre y, sigma (m)
+
 
 @dataclass
 class Belief:
     step: int
     q: np.ndarray
     tracks: TrackerState
+    imprints: tuple[ImprintKey, ...] = ()  # those of the last record applied (none since an advance)
 
     @classmethod
     def initial(cls, model: BeliefModel) -> "Belief":
         return cls(step=0, q=probmap.new_map(model.grid), tracks=TrackerState([]))
 
     def copy(self) -> "Belief":
-        return Belief(self.step, self.q.copy(), self.tracks.copy())
+        return Belief(self.step, self.q.copy(), self.tracks.copy(), self.imprints)
 
     def advance(self, model: BeliefModel, step: int) -> list[str]:
         """Propagate to ``step``; return the ids of confirmed tracks lost on the way."""
         while self.step < step:
             probmap.propagate(self.q, model.propagation)  # (14.2) / (14.5)
             self.step += 1
+            self.imprints = ()
         return [t.id for t in model.tracker.predict_to(self.tracks, self.step)]
 
     def apply(self, model: BeliefModel, rec: ObsRecord) -> list[str]:
@@ -116,10 +134,26 @@ class Belief:
     def apply_tracks(self, model: BeliefModel, rec: ObsRecord) -> list[str]:
         """The tracker half of :meth:`apply`: detections associated, updated,
         initiated; each updated track imprinted on the map."""
+        self.imprints = ()
         if len(rec.detections) == 0:
             return []
         updated = model.tracker.update_tracks(self.tracks, self.step, rec.detections, rec.origin)
+        keys = []
         for track in updated:
             sigma = max(track.sigma_m, model.imprint_min_sigma_m)
-            probmap.imprint(self.q, model.grid, (track.x.item(0), track.x.item(1)), sigma)
+            keys.append((track.x.item(0), track.x.item(1), sigma))
+            model.imprint(self.q, keys[-1][:2], sigma)
+        self.imprints = tuple(keys)
         return [t.id for t in updated]
+
+    def apply_before_last(self, model: BeliefModel, rec: ObsRecord) -> None:
+        """Fold in, as if it came before the records already applied at this
+        step, a record without detections, when none of those carries
+        detections but the last: its Bayes update commutes with theirs (one
+        per-cell function), and the last record's imprints, which overwrite
+        their cells whatever they held, are written again after it."""
+        if len(rec.detections):
+            raise ValueError("a record with detections cannot be folded out of order")
+        probmap.bayes_no_detection(self.q, model.footprint(rec), model.alpha, model.beta)
+        for cx, cy, sigma in self.imprints:
+            model.imprint(self.q, (cx, cy), sigma)

@@ -124,7 +124,7 @@ def bench_mission(sc: scn.Scenario, repeats: int = 3) -> dict[str, float]:
 
     runs = [run_inproc(sc) for _ in range(repeats)]
     wall_s = statistics.median(r.wall_time_s for r in runs)
-    sim_s = len(runs[0].recorder.rows) * sc.mission.dt_s
+    sim_s = runs[0].recorder.steps * sc.mission.dt_s
     chapter = scn.load(None, ["fusion.strategy=broadcast"])
     broadcast_s = statistics.median(run_inproc(chapter).wall_time_s for _ in range(repeats))
     return {"mission_wall_s": wall_s, "mission_realtime_factor": sim_s / wall_s,
@@ -182,7 +182,9 @@ def bench_fusion(sc: scn.Scenario) -> dict[str, float]:
 
     model = BeliefModel.from_scenario(sc)
     ids = [u.id for u in sc.uavs]
-    me, peer = Replay(model, ids[0], ids), Replay(model, ids[1], ids)
+    # each its own model, as in its own process: the model's memos (footprints,
+    # imprints, Kalman steps) are not shared between them
+    me, peer = Replay(model, ids[0], ids), Replay(BeliefModel.from_scenario(sc), ids[1], ids)
     rng = rng_for(sc.seed, "bench", "replay")
     late = None
     for k in range(101):

@@ -47,9 +47,11 @@ class Radio(Protocol):
 class WorldSide:
     """The world and the recorder, stepped the same way by both drivers."""
 
-    def __init__(self, scenario: Scenario, runner: str, model: BeliefModel | None = None) -> None:
+    def __init__(
+        self, scenario: Scenario, runner: str, model: BeliefModel | None = None, timeline: bool = True
+    ) -> None:
         self.world = World(scenario)
-        self.recorder = Recorder(scenario, runner)
+        self.recorder = Recorder(scenario, runner, timeline=timeline)
         self.model = model or BeliefModel.from_scenario(scenario)
         self.oracle = Belief.initial(self.model)  # the fold of every observation: what perfect fusion holds
 
@@ -114,12 +116,15 @@ def run_inproc(
     radio: Radio | None = None,
     on_step: Callable[[int, Recorder], None] | None = None,
     watch: Callable[[int, Mapping[str, AgentBrain]], None] | None = None,
+    timeline: bool = True,
 ) -> RunResult:
     """Run the whole mission in this process; deterministic for a scenario.
-    ``on_step`` sees the recorder and ``watch`` the brains after each step."""
+    ``on_step`` sees the recorder and ``watch`` the brains after each step.
+    ``timeline=False`` keeps no per-step rows and takes no per-step map
+    digests: the same summary, for less work (a sweep keeps only that)."""
     started = time.perf_counter()
     model = BeliefModel.from_scenario(scenario)
-    side = WorldSide(scenario, "inproc", model)
+    side = WorldSide(scenario, "inproc", model, timeline)
     brains = {u.id: AgentBrain(scenario, u.id, model) for u in sorted(scenario.uavs, key=lambda u: u.id)}
     radio = radio or NetemRadio(netem_config(scenario), scenario.mission.dt_s)
     interrupted = False
@@ -153,5 +158,6 @@ def _one_step(k: int, side: WorldSide, brains: dict[str, AgentBrain], radio: Rad
         commands[uid] = cmd
         with_map = side.recorder.metric_step(k)
         kinds = wire.radio_parts(bundle) if with_map else None
-        reports[uid] = report_of(uid, k, brain.mode, brain.confirmed_tracks(), brain.belief.q, size, with_map, kinds)
+        reports[uid] = report_of(uid, k, brain.mode, brain.confirmed_tracks(), brain.belief.q, size, with_map, kinds,
+                                 digest=side.recorder.timeline)
     side.finish(observations, commands, reports)

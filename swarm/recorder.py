@@ -43,7 +43,7 @@ class AgentReport:
     step: int
     mode: str
     tracks: tuple[tuple[str, float, float, float], ...]  # confirmed: (id, x_m, y_m, sigma_m)
-    map_crc32: str
+    map_crc32: str | None  # None when no timeline is kept (the in-process driver's ``timeline=False``)
     map_entropy_bits: float | None  # on the steps metrics are taken (None between them)
     radio_bytes: int = 0  # the encoded size of the radio bundle it sent at this step
     radio_kinds: tuple[int, int, int, int] | None = None  # of those: own records, relayed, digest, map cells (metric steps)
@@ -73,7 +73,9 @@ class Recorder:
     scenario: Scenario
     runner: str
     mode: str = "lockstep"
+    timeline: bool = True  # keep a row per step (False: the summary only, as a sweep needs)
     rows: list[dict[str, Any]] = field(default_factory=list)
+    steps: int = 0  # steps recorded
     first_detection: dict[str, tuple[int, str]] = field(default_factory=dict)
     all_found_step: int | None = None
     search_done_step: int | None = None
@@ -114,11 +116,14 @@ class Recorder:
             if rep.radio_kinds is not None:  # measured on metric steps
                 self._kinds.append((rep.radio_bytes, *rep.radio_kinds))
         self.last_reports.update(reports)
-        row = _row(truth, reports, self.scenario.mission.dt_s)
+        self.steps += 1
         maps = {u: r.q for u, r in sorted(reports.items()) if r.q is not None}
-        if maps and oracle_q is not None:
-            row["metrics"] = self._map_metrics(maps, oracle_q)
-        self.rows.append(row)
+        metrics = self._map_metrics(maps, oracle_q) if maps and oracle_q is not None else None
+        if self.timeline:
+            row = _row(truth, reports, self.scenario.mission.dt_s)
+            if metrics is not None:
+                row["metrics"] = metrics
+            self.rows.append(row)
 
     def _map_metrics(self, maps: dict[str, np.ndarray], oracle_q: np.ndarray) -> dict[str, float]:
         qs = list(maps.values())
@@ -161,7 +166,7 @@ class Recorder:
         agents' sha256 and, with the oracle's map, the final map error."""
         maps = final_maps or {}
         dt = self.scenario.mission.dt_s
-        steps = len(self.rows)
+        steps = self.steps
         return {
             "scenario": self.scenario.name,
             "seed": self.scenario.seed,
@@ -221,15 +226,17 @@ def bytes_by_kind(total: int, parts: tuple[int, ...]) -> dict[str, int]:
 
 def report_of(
     uid: str, step: int, mode: str, tracks: list[Any], q: np.ndarray, radio_bytes: int, with_map: bool,
-    radio_kinds: tuple[int, int, int, int] | None = None,
+    radio_kinds: tuple[int, int, int, int] | None = None, digest: bool = True,
 ) -> AgentReport:
     """An AgentReport from a brain's state (tracks: the confirmed ``Track``
     objects; ``with_map``: a metric step, the map goes along; ``radio_kinds``:
-    ``swarm.wire.radio_parts`` of the bundle sent)."""
+    ``swarm.wire.radio_parts`` of the bundle sent; ``digest``: the map's CRC
+    for the timeline)."""
     rows = tuple((t.id, float(t.x[0]), float(t.x[1]), float(t.sigma_m)) for t in tracks)
     q_copy = q.copy() if with_map else None
     entropy = binary_entropy_bits(q) if with_map else None
-    return AgentReport(uid, step, mode, rows, map_crc32(q), entropy, radio_bytes, radio_kinds, q_copy)
+    crc = map_crc32(q) if digest else None
+    return AgentReport(uid, step, mode, rows, crc, entropy, radio_bytes, radio_kinds, q_copy)
 
 
 def _final_entropy(final_maps: dict[str, np.ndarray], reports: Any) -> float | None:

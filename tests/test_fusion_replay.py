@@ -176,6 +176,7 @@ def test_one_step_late_peer_records_equal_the_oracle_at_every_step(me: str) -> N
     f = Replay(MODEL, me, IDS)
     complete = Belief.initial(MODEL)  # every record of the steps < k folded
     lost_ids: list[str] = []
+    replays: list[int] = []  # uav-3: steps redone, at the steps whose peer records carry detections
     for k in range(n):
         for peer in IDS:
             if k > 0 and peer != me:
@@ -191,13 +192,21 @@ def test_one_step_late_peer_records_equal_the_oracle_at_every_step(me: str) -> N
             assert_same(f.belief, fold(MODEL, held, k))
         if k >= 2 and me == "uav-1":  # the peers' records sort after the own one: applied, nothing redone
             assert f.stats["replayed_steps"] == 0 and f.stats["appended"] == 2 * (k - 1) + 2
-        elif k >= 2:  # the cheap path: back to the settled copy at k - 2, k - 1 redone
-            assert f.stats["replayed_steps"] - before == 1
+        elif k >= 2:
+            # peers' records of k - 1 without detections are applied before the
+            # own one without a rollback (their Bayes updates commute, the own
+            # record's imprints are written again); any other takes the cheap
+            # path: back to the settled copy at k - 2, k - 1 redone
+            seen = any(len(recs[p][k - 1].detections) for p in IDS if p != me)
+            assert f.stats["replayed_steps"] - before == int(seen)
+            replays.append(int(seen))
         lost_ids += lost
         complete.advance(MODEL, k)
         for u in IDS:
             complete.apply(MODEL, recs[u][k])
     assert len(f.belief.tracks.tracks) > 0 and lost_ids
+    if me == "uav-3":  # both paths were taken
+        assert 0 < sum(replays) < len(replays)
 
 
 def test_a_record_sixty_steps_late_equals_the_oracle() -> None:

@@ -297,8 +297,11 @@ def test_copy_is_deep() -> None:
     state = confirmed_track_at(tracker)
     x_before, P_before = np.array(state.tracks[0].x), np.array(state.tracks[0].P)
     clone = state.copy()
-    clone.tracks[0].x[0] += 5.0
-    clone.tracks[0].P[1, 1] = -1.0
+    with pytest.raises(ValueError):  # the tracker's x and P are read-only values, shared by copies
+        clone.tracks[0].x[0] += 5.0
+    with pytest.raises(ValueError):
+        clone.tracks[0].P[1, 1] = -1.0
+    clone.tracks[0].x = clone.tracks[0].x + 5.0  # replaced, as the tracker does
     clone.tracks[0].hits = 99
     tracker.predict_to(clone, 4)
     tracker.update(clone, 4, np.array([[0.0, 0.0]]), "u9")
@@ -307,8 +310,11 @@ def test_copy_is_deep() -> None:
     assert np.array_equal(t.x, x_before) and np.array_equal(t.P, P_before)
     assert (t.hits, t.step) == (3, 2)
     single = state.tracks[0].copy()
-    single.x[1] = single.P[0, 0] = -7.0
+    single.x, single.P = single.x * 0.0, single.P * 0.0
     assert np.array_equal(t.x, x_before) and np.array_equal(t.P, P_before)
+    writable = Track("w", np.zeros(4), np.eye(4), 0, 0, 1, False, 0).copy()  # made outside the tracker: copied
+    writable.x[0] = 1.0
+    assert writable.x.flags.writeable
 
 
 def test_update_requires_tracks_at_the_step() -> None:

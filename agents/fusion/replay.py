@@ -27,7 +27,12 @@ Theory of operation.
 
   A record of the last step folded that sorts after every record folded
   there (the usual case for a peer's record of the step before, one time in
-  two with two UAVs) is simply applied: the fold would apply it last. Any
+  two with two UAVs) is simply applied: the fold would apply it last. So is
+  one that sorts earlier, when neither it nor any record after it but the
+  last carries a detection: then its only effect, and theirs, is the Bayes
+  no-detection update, the same per-cell function for every record, so the
+  order changes no bit; the last record's track imprints, which overwrite
+  their cells, are written again after it (:meth:`Belief.apply_before_last`). Any
   other record whose step is at or before the last step folded (a late
   record) marks the fold dirty from its step. The next :meth:`Replay.observe` (or
   :meth:`Replay.fold_to`) drops every checkpoint at or after the earliest
@@ -458,16 +463,32 @@ class Replay:
         bisect.insort(self._by_step.setdefault(rec.step, []), rec, key=_order)
         bisect.insort(self._keys, (rec.step, rec.origin, rec.seq))
         bisect.insort(self._seqs.setdefault(rec.origin, []), rec.seq)
-        if rec.step == self._done and self._dirty is None and self._by_step[rec.step][-1] is rec:
+        if rec.step == self._done and self._dirty is None and self._commutes(rec):
             self._append(rec)
         elif rec.step <= self._done and (self._dirty is None or rec.step < self._dirty):
             self._dirty = rec.step
 
+    def _commutes(self, rec: ObsRecord) -> bool:
+        """Whether ``rec``, of the last step folded, can be applied now, after
+        the records of its step that sort after it, with the fold's bits: it
+        sorts last, or neither it nor any of those but the last carries a
+        detection (:meth:`Belief.apply_before_last`)."""
+        same = self._by_step[rec.step]
+        if same[-1] is rec:
+            return True
+        if len(rec.detections):
+            return False
+        at = next(i for i, r in enumerate(same) if r is rec)
+        return all(len(r.detections) == 0 for r in same[at + 1 : -1])
+
     def _append(self, rec: ObsRecord) -> None:
-        """A record of the last step folded that sorts after every record
-        folded there: the fold would apply it last, so apply it now (no
-        rollback); a checkpoint of that step is re-taken."""
-        self.belief.apply(self.model, rec)
+        """A record of the last step folded that the fold may apply now
+        (:meth:`_commutes`): applied without a rollback; a checkpoint of that
+        step is re-taken."""
+        if self._by_step[rec.step][-1] is rec:
+            self.belief.apply(self.model, rec)
+        else:
+            self.belief.apply_before_last(self.model, rec)
         self.stats["appended"] += 1
         s = self._done
         if s in self._ring:

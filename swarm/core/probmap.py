@@ -272,6 +272,15 @@ def imprint(
     """Overwrite cells within 3 sigma of a track estimate with its Gaussian
     rescaled to [0.5, 1] (1 at the estimate, 0.5 at the 3-sigma rim)."""
     _check_map(q)
+    apply_imprint(q, imprint_values(grid, centre_xy, sigma_m))
+
+
+Imprint = tuple[slice, slice, np.ndarray, np.ndarray]  # rows, columns, values, where to write
+
+
+def imprint_values(grid: Grid, centre_xy: tuple[float, float], sigma_m: float) -> Imprint:
+    """What :func:`imprint` writes: the window, its values and the mask of the
+    cells within 3 sigma (a pure function of its arguments, so it can be kept)."""
     if not sigma_m > 0.0:
         raise ValueError("sigma_m must be positive")
     radius = 3.0 * sigma_m
@@ -291,4 +300,12 @@ def imprint(
     v += 0.5
     np.maximum(v, 0.5, out=v)  # the clip, without np.clip's Python-level wrapper: the same values
     np.minimum(v, 1.0, out=v)
+    v.setflags(write=False)
+    inside.setflags(write=False)
+    return sy, sx, v, inside
+
+
+def apply_imprint(q: np.ndarray, values: Imprint) -> None:
+    """Write an :func:`imprint_values` into the map (``q`` unchecked)."""
+    sy, sx, v, inside = values
     np.copyto(q[sy, sx], v, where=inside)

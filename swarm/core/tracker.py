@@ -43,9 +43,9 @@ from dataclasses import dataclass, field
 from operator import attrgetter
 
 import numpy as np
-from filterpy.kalman import predict as kf_predict
-from filterpy.kalman import update as kf_update
 from scipy.optimize import linear_sum_assignment
+
+from swarm.core.kfmemo import KalmanMemo, frozen
 
 
 @dataclass(frozen=True)
@@ -87,10 +87,10 @@ class Track:
         return math.sqrt(var) if not var < 0.0 else math.nan
 
     def copy(self) -> Track:
-        return Track(
-            self.id, self.x.copy(), self.P.copy(), self.step,
-            self.born_step, self.hits, self.confirmed, self.last_hit_step,
-        )  # fmt: skip
+        # the tracker's x and P are read-only values, replaced and never written: shared
+        x = self.x.copy() if self.x.flags.writeable else self.x
+        P = self.P.copy() if self.P.flags.writeable else self.P
+        return Track(self.id, x, P, self.step, self.born_step, self.hits, self.confirmed, self.last_hit_step)
 
 
 _BY_ID = attrgetter("id")
@@ -203,8 +203,9 @@ class Tracker:
         self.R = params.meas_sigma_m**2 * np.eye(2)
         self.C = position_measurement()
         self._r = params.meas_sigma_m**2  # R's diagonal
-        # a new track's P: diag(sigma_m^2, sigma_m^2, v0^2, v0^2), copied per birth
-        self._P0 = np.diag([params.meas_sigma_m**2] * 2 + [params.init_speed_sigma_mps**2] * 2)
+        # a new track's P: diag(sigma_m^2, sigma_m^2, v0^2, v0^2), read-only, shared by births
+        self._P0 = frozen(np.diag([params.meas_sigma_m**2] * 2 + [params.init_speed_sigma_mps**2] * 2))
+        self.kf = KalmanMemo(self.A, self.Q, self.R, self.C)  # filterpy's predict and update
 
     # -- prediction and deletion -------------------------------------------
 
@@ -216,12 +217,12 @@ class Tracker:
         for track in state.tracks:
             if track.step > step:
                 raise ValueError(f"track {track.id} is at step {track.step} > {step}")
-        A, Q = self.A, self.Q
+        predict = self.kf.predict
         for track in state.tracks:
             if track.step < step:  # a track already at ``step`` is left alone
                 x, P = track.x, track.P
                 for _ in range(step - track.step):
-                    x, P = kf_predict(x, P, F=A, Q=Q)  # x- = A x+,  P- = A P+ A' + Q
+                    x, P = predict(x, P)  # x- = A x+,  P- = A P+ A' + Q
                 track.x, track.P, track.step = x, P, step
         lost: list[Track] = []
         alive: list[Track] = []
@@ -342,7 +343,7 @@ class Tracker:
 
     def _correct(self, track: Track, z: np.ndarray, step: int) -> None:
         # L = P- C'(C P- C' + R)^-1,  x+ = x- + L (z - C x-),  P+ = (I - L C) P-
-        track.x, track.P = kf_update(track.x, track.P, z, self.R, H=self.C)
+        track.x, track.P = self.kf.update(track.x, track.P, z)
         track.hits += 1
         track.last_hit_step = step
         # A tentative track reaching this point is inside its window:
@@ -368,8 +369,8 @@ class Tracker:
         """x = (z, 0, 0), P = diag(sigma_m^2, sigma_m^2, v0^2, v0^2)."""
         return Track(
             id=track_id,
-            x=np.array([z[0], z[1], 0.0, 0.0]),
-            P=self._P0.copy(),
+            x=frozen(np.array([z[0], z[1], 0.0, 0.0])),
+            P=self._P0,
             step=step,
             born_step=step,
             hits=1,

@@ -6,8 +6,8 @@ does not stop the sweep. An interrupted mission (Ctrl-C reaches the workers
 too) is a failed run, so that the next pass runs it again.
 
 The missions themselves: :func:`execute_inproc` runs the in-process lockstep
-driver and keeps only the summary (no timeline, no figure: throughput
-matters); :func:`execute_zenoh` runs the swarm of processes over Zenoh
+driver and keeps only the summary (no timeline, not even built, and no
+figure: throughput matters); :func:`execute_zenoh` runs the swarm of processes over Zenoh
 (``run_zenoh``, lockstep), with its whole run folder at ``runs/<key>/``.
 """
 
@@ -35,7 +35,7 @@ def execute_inproc(sc: scn.Scenario, run_dir: Path | None = None) -> dict[str, A
     """The mission in this process; its summary only."""
     from swarm.lockstep import run_inproc
 
-    return run_inproc(sc).summary()
+    return run_inproc(sc, timeline=False).summary()
 
 
 class _ThreadLoop(asyncio.SelectorEventLoop):
