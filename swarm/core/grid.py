@@ -46,8 +46,11 @@ class Grid:
 
     def index_of(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(iy, ix) of the cells holding the points, clipped onto the grid."""
-        ix = np.clip(np.floor(np.asarray(x_m) / self.cell_m).astype(np.intp), 0, self.nx - 1)
-        iy = np.clip(np.floor(np.asarray(y_m) / self.cell_m).astype(np.intp), 0, self.ny - 1)
+        # np.clip's values, without its Python-level wrapper (a hot path of the guidance)
+        ix = np.floor(np.asarray(x_m) / self.cell_m).astype(np.intp)
+        np.minimum(np.maximum(ix, 0, out=ix), self.nx - 1, out=ix)
+        iy = np.floor(np.asarray(y_m) / self.cell_m).astype(np.intp)
+        np.minimum(np.maximum(iy, 0, out=iy), self.ny - 1, out=iy)
         return iy, ix
 
     def window(
