@@ -29,7 +29,8 @@ noisy. Keys (later work adds its own):
   (whose work does not grow with loss, so the ratio is netem's own cost);
 - ``replay_late_record_ms``: the ``replay`` strategy folding in a record 60
   steps late (the step that takes it, rollback and replay included) on the
-  chapter's grid;
+  chapter's grid, each UAV with its own model as in its own process; the
+  median of 5 set-ups;
 - ``replay_bytes_per_uav_step_median`` / ``consensus_bytes_per_uav_step_median``:
   radio bytes per UAV per step on the default mission with 30 % loss;
 - ``sweep_missions_per_minute``, ``sweep_startup_s``, ``sweep_1000_missions_min``:
@@ -173,18 +174,18 @@ def bench_netem(sc: scn.Scenario, quick: bool) -> dict[str, float]:
     return out
 
 
-def bench_fusion(sc: scn.Scenario) -> dict[str, float]:
+def _late_record_ms(sc: scn.Scenario) -> float:
+    """One UAV's step that folds in a peer's record 60 steps late (ms)."""
     from agents.belief import BeliefModel
     from agents.brain import own_record
     from agents.fusion.replay import Replay
     from agents.records import Gimbal, Pose, RadioBundle
-    from swarm.lockstep import run_inproc
 
-    model = BeliefModel.from_scenario(sc)
     ids = [u.id for u in sc.uavs]
     # each its own model, as in its own process: the model's memos (footprints,
     # imprints, Kalman steps) are not shared between them
-    me, peer = Replay(model, ids[0], ids), Replay(BeliefModel.from_scenario(sc), ids[1], ids)
+    me = Replay(BeliefModel.from_scenario(sc), ids[0], ids)
+    peer = Replay(BeliefModel.from_scenario(sc), ids[1], ids)
     rng = rng_for(sc.seed, "bench", "replay")
     late = None
     for k in range(101):
@@ -203,7 +204,15 @@ def bench_fusion(sc: scn.Scenario) -> dict[str, float]:
     me.ingest(RadioBundle(peer.id, 100, late.pose, "global_search", (late,)))
     t0 = time.perf_counter()
     me.observe(101, own_record(me.id, 101, Pose(906.0, 600.0, 150.0, 0.0), Gimbal(0.0, 0.0), np.zeros((0, 2))))
-    out = {"replay_late_record_ms": (time.perf_counter() - t0) * 1e3}
+    elapsed_ms = (time.perf_counter() - t0) * 1e3
+    assert me.stats["rollbacks"] == 1 and me.stats["replayed_steps"] == 61
+    return elapsed_ms
+
+
+def bench_fusion(sc: scn.Scenario, repeats: int = 5) -> dict[str, float]:
+    from swarm.lockstep import run_inproc
+
+    out = {"replay_late_record_ms": statistics.median(_late_record_ms(sc) for _ in range(repeats))}
     for name in ("replay", "consensus"):
         lossy = scn.load(None, [f"fusion.strategy={name}", "network.loss=0.3"])
         out[f"{name}_bytes_per_uav_step_median"] = run_inproc(lossy).summary()["metrics"]["bytes_per_uav_step_median"]
