@@ -79,3 +79,13 @@ def test_the_lean_run_has_the_full_runs_summary(overrides: list[str]) -> None:
     a.pop("wall_time_s"), b.pop("wall_time_s")
     assert a == b and a["steps"] == len(full.recorder.rows) == lean.recorder.steps > 0
     assert lean.recorder.rows == []
+
+
+def test_a_singular_innovation_covariance_takes_filterpys_own_path() -> None:
+    memo = KalmanMemo(A, Q, np.zeros((2, 2)), H)
+    x, P, z = np.array([1.0, 2.0, 0.5, 0.5]), np.diag([0.0, 0.0, 1.0, 1.0]), np.array([1.5, 2.5])
+    with np.errstate(all="ignore"):
+        want = kf_update(x, P, z, np.zeros((2, 2)), H=H)  # numpy refuses the inverse: filterpy divides
+        got = memo.update(x, P, z)
+    assert all(g.tobytes() == w.tobytes() for g, w in zip(got, want))
+    assert not np.all(np.isfinite(got[1]))

@@ -13,7 +13,9 @@ Theory of operation (PAPER.md section 4, the chapter's §14.3.2):
   spectral density ``q`` (m^2/s^3), per axis ``q [[Ts^3/3, Ts^2/2], [Ts^2/2, Ts]]``;
   ``R = sigma_m^2 I``. The filter maths is filterpy's ``predict`` / ``update``
   (its update writes P+ in the Joseph form, algebraically equal to
-  ``(I - L C) P-`` for the optimal gain and numerically symmetric).
+  ``(I - L C) P-`` for the optimal gain and numerically symmetric),
+  replayed operation for operation and memoised on its inputs' bits
+  (:mod:`swarm.core.kfmemo`).
 * Detections carry no identity. A batch is associated to the tracks by global
   nearest neighbour on the Mahalanobis distance ``d^2 = y' S^-1 y`` (innovation
   ``y = z - C x-``, ``S = C P- C' + R``), gated by ``d^2 <= gate_chi2`` and
