@@ -22,7 +22,7 @@ import numpy as np
 
 from agents.belief import Belief, BeliefModel
 from agents.brain import AgentBrain, own_record
-from agents.records import Command, RadioBundle
+from agents.records import Command, ObsRecord, RadioBundle
 from agents.world_model import UavObservation, World
 from netem.config import netem_config
 from netem.model import LinkCounters
@@ -42,6 +42,15 @@ class Radio(Protocol):
         ...
 
     def deliver(self, step: int, receiver: str) -> list[RadioBundle]: ...
+
+
+@dataclass(frozen=True)
+class Settled:
+    """A step settled by :meth:`WorldSide.settle`, to be measured."""
+
+    truth: Truth
+    reports: dict[str, AgentReport]
+    records: list[ObsRecord]  # the step's observations, in id order: the oracle's fold
 
 
 class WorldSide:
@@ -69,19 +78,38 @@ class WorldSide:
         reports: dict[str, AgentReport],
     ) -> None:
         """Record step k's truth and reports, then apply the commands: k -> k + 1."""
-        k = self.step
-        self.oracle.advance(self.model, k)
-        for uid in sorted(commands):
-            o = observations[uid]
-            self.oracle.apply(self.model, own_record(uid, k, o.pose, o.gimbal, o.detections))
+        self.measure(self.settle(observations, commands, reports))
+
+    def settle(
+        self,
+        observations: dict[str, UavObservation],
+        commands: dict[str, Command],
+        reports: dict[str, AgentReport],
+    ) -> Settled:
+        """What the next step waits for: step k's bookkeeping (what was found,
+        whether the run stops) and the commands applied, k -> k + 1. The rest
+        of :meth:`finish` (the oracle's fold, the metrics) is :meth:`measure`
+        of the result, which the Zenoh world runs while the agents compute
+        step k + 1: the same operations, so the same bits."""
         truth = Truth(
             step=self.step,
             target_xy=self.world.state.target_xy.copy(),
             uavs={uid: (o.pose.x_m, o.pose.y_m, o.pose.heading_rad) for uid, o in observations.items()},
             detected={uid: tuple(sorted({t for t in o.truth_ids if t is not None})) for uid, o in observations.items()},
         )
-        self.recorder.record(truth, reports, self.oracle.q if self.recorder.metric_step(k) else None)
+        self.recorder.note(truth, reports)
+        records = [own_record(u, truth.step, o.pose, o.gimbal, o.detections)
+                   for u, o in sorted(observations.items()) if u in commands]
         self.world.advance(commands)
+        return Settled(truth, reports, records)
+
+    def measure(self, settled: Settled) -> None:
+        """The oracle's fold of step k's observations and step k's metrics."""
+        k = settled.truth.step
+        self.oracle.advance(self.model, k)
+        for rec in settled.records:
+            self.oracle.apply(self.model, rec)
+        self.recorder.measure(settled.truth, settled.reports, self.oracle.q if self.recorder.metric_step(k) else None)
 
     def kill(self, uav_id: str) -> None:
         """A UAV's process died: it leaves the world at the current step."""

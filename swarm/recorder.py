@@ -99,6 +99,13 @@ class Recorder:
     def record(self, truth: Truth, reports: dict[str, AgentReport], oracle_q: np.ndarray | None = None) -> None:
         """Step k's truth and reports; on metric steps the reports carry maps
         and ``oracle_q`` is the oracle's map (the fold of every observation)."""
+        self.note(truth, reports)
+        self.measure(truth, reports, oracle_q)
+
+    def note(self, truth: Truth, reports: dict[str, AgentReport]) -> None:
+        """The part of :meth:`record` that decides whether the run stops
+        (what was found, the search done); :meth:`measure` the rest, which a
+        driver may do while the agents compute the next step."""
         k = truth.step
         for uav in sorted(truth.detected):
             for tid in truth.detected[uav]:
@@ -108,6 +115,9 @@ class Recorder:
         tracking_all = bool(reports) and all(r.mode == "target_tracking" for r in reports.values())
         if self.search_done_step is None and (self.all_found_step is not None or tracking_all):
             self.search_done_step = k
+
+    def measure(self, truth: Truth, reports: dict[str, AgentReport], oracle_q: np.ndarray | None = None) -> None:
+        """Step k's metrics and timeline row (after :meth:`note` of the step)."""
         for uid, rep in sorted(reports.items()):
             est = np.array([[t[1], t[2]] for t in rep.tracks]).reshape(-1, 2)
             self._ospa.append(ospa(est, truth.target_xy, OSPA_CUTOFF_M, OSPA_P))

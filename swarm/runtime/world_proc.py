@@ -109,8 +109,10 @@ class WorldProcess:
             self.runtime["startup_s"] = time.time() - self.t0_wall_s if self.t0_wall_s else None
             log.info("all %d agents alive: stepping (%s)", len(self.uavs), self.mode)  # tests wait for this line
             started = time.perf_counter()
-            while not self.side.done() and not self.stop.is_set():
-                await (self._lockstep_step() if self.mode == "lockstep" else self._realtime_step())
+            if self.mode == "lockstep":
+                await self._lockstep()
+            while self.mode == "realtime" and not self.side.done() and not self.stop.is_set():
+                await self._realtime_step()
             wall_s = time.perf_counter() - started
             self._publish_progress(force=True)  # the last step, whatever the rate limit held back
             self.interrupted = self.stop.is_set()
@@ -138,28 +140,43 @@ class WorldProcess:
             self.bus.put(keys.obs(self.run, uid), wire.encode_obs(msg))
         return obs
 
-    async def _lockstep_step(self) -> None:
-        k = self.side.step
+    async def _lockstep(self) -> None:
+        """The lockstep steps, pipelined: once step k's commands are in and
+        applied (:meth:`WorldSide.settle`), step k + 1's observations go out,
+        and step k's oracle fold and metrics are computed while the agents
+        compute step k + 1 (the same operations as in process, in another
+        order with respect to the agents only)."""
         t0 = time.perf_counter()
-        obs = self._publish_obs()
-        self.cmds = {}
-        t1 = time.perf_counter()
+        obs: dict[str, Any] | None = self._publish_obs() if not self.side.done() else None
+        busy_s = time.perf_counter() - t0
+        while obs is not None and not self.stop.is_set():
+            k = self.side.step
+            t1 = time.perf_counter()
+            await self._await_cmds(k, obs)
+            t2 = time.perf_counter()
+            if self.stop.is_set():
+                break
+            for uid in sorted(set(obs) - set(self.cmds)):
+                log.warning("%s died at step %d", uid, k)
+                self.side.kill(uid)
+            cmds = {u: m for u, m in self.cmds.items() if u in obs}
+            settled = self.side.settle({u: obs[u] for u in cmds}, {u: m.command for u, m in cmds.items()},
+                                       {u: m.report for u, m in cmds.items()})
+            self.cmds = {}
+            obs = self._publish_obs() if not self.side.done() and not self.stop.is_set() else None
+            self.side.measure(settled)
+            self._publish_progress()
+            # where a lockstep step's wall time goes: the world's own work, and its wait for the commands
+            busy_s += time.perf_counter() - t2
+            self.runtime["world_wait_s"] = self.runtime.get("world_wait_s", 0.0) + (t2 - t1)
+        self.runtime["world_busy_s"] = busy_s
 
+    async def _await_cmds(self, k: int, obs: dict[str, Any]) -> None:
         def ready() -> bool:
             self._pump(k)
             return self.stop.is_set() or all(u in self.cmds or u in self.members.dead for u in obs)
 
         await wait_for(self.notify, ready, STEP_TIMEOUT_S, lambda: f"the commands of step {k} from {sorted(set(obs) - set(self.cmds))}")
-        t2 = time.perf_counter()
-        if self.stop.is_set():
-            return
-        for uid in sorted(set(obs) - set(self.cmds)):
-            log.warning("%s died at step %d", uid, k)
-            self.side.kill(uid)
-        self._finish(obs)
-        # where a lockstep step's wall time goes: the world's own work, and its wait for the commands
-        self.runtime["world_busy_s"] = self.runtime.get("world_busy_s", 0.0) + (t1 - t0) + (time.perf_counter() - t2)
-        self.runtime["world_wait_s"] = self.runtime.get("world_wait_s", 0.0) + (t2 - t1)
 
     async def _realtime_step(self) -> None:
         k = self.side.step
