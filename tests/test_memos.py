@@ -11,6 +11,7 @@ from filterpy.kalman import update as kf_update
 from agents.belief import BeliefModel
 from swarm import scenario as scn
 from swarm.core import probmap
+from swarm.core import kfmemo
 from swarm.core.kfmemo import KalmanMemo
 from swarm.core.rng import rng_for
 from swarm.core.tracker import cv_transition, position_measurement, white_accel_noise
@@ -24,7 +25,15 @@ def _state(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     return rng.normal(0.0, 100.0, size=4), m @ m.T + np.eye(4)
 
 
-def test_kalman_memo_equals_filterpy_bit_for_bit_and_hits_on_repeats() -> None:
+@pytest.fixture(params=["lapack", "numpy.linalg.inv"])
+def inverse(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
+    """The memo's inverse: numpy's LAPACK call itself, or (were it gone) numpy.linalg.inv."""
+    if request.param != "lapack":
+        monkeypatch.setattr(kfmemo, "_inv", None)
+    return str(request.param)
+
+
+def test_kalman_memo_equals_filterpy_bit_for_bit_and_hits_on_repeats(inverse: str) -> None:
     rng = rng_for(3, "test", "kfmemo")
     memo = KalmanMemo(A, Q, R, H)
     for _ in range(50):
@@ -81,7 +90,7 @@ def test_the_lean_run_has_the_full_runs_summary(overrides: list[str]) -> None:
     assert lean.recorder.rows == []
 
 
-def test_a_singular_innovation_covariance_takes_filterpys_own_path() -> None:
+def test_a_singular_innovation_covariance_takes_filterpys_own_path(inverse: str) -> None:
     memo = KalmanMemo(A, Q, np.zeros((2, 2)), H)
     x, P, z = np.array([1.0, 2.0, 0.5, 0.5]), np.diag([0.0, 0.0, 1.0, 1.0]), np.array([1.5, 2.5])
     with np.errstate(all="ignore"):

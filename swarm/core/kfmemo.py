@@ -35,7 +35,14 @@ _inv = getattr(getattr(np.linalg, "_umath_linalg", None), "inv", None)
 
 
 def _inverse(S: np.ndarray) -> np.ndarray:
-    return _inv(S, signature="d->d") if _inv is not None else np.linalg.inv(S)
+    """S^-1; non-finite values for a singular S (which ``update`` hands to filterpy)."""
+    if _inv is not None:
+        return _inv(S, signature="d->d")
+    try:
+        return np.linalg.inv(S)
+    except np.linalg.LinAlgError:
+        return np.full_like(S, np.nan)
+
 
 KF_MEMO_ENTRIES = 8192  # a few thousand states: a replay window's worth for dozens of tracks
 
