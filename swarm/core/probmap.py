@@ -202,7 +202,8 @@ def _step_block(qb: np.ndarray, v: _Views, p: float) -> None:
         return
     qs, step = qb[r0:r1], v.tmp[r0:r1]
     np.subtract(UNKNOWN, qs, out=step)
-    step.clip(-p, p, out=step)  # eq. 14.5: toward 0.5 by P_unit, never past
+    # eq. 14.5: toward 0.5 by P_unit, never past (np.clip's values, without its Python-level wrapper)
+    np.minimum(np.maximum(step, -p, out=step), p, out=step)
     np.multiply(step, v.mask_cells[r0:r1], out=step)  # the other cells move by 0
     np.add(qs, step, out=qs)  # eq. 14.5
 
