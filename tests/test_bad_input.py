@@ -34,8 +34,12 @@ from swarm import wire
 from swarm.runtime.launcher import open_swarm
 from swarm.zenoh_bus import ZenohBus, make_config
 
-OVERRIDES = ["mission.duration_s=60"]  # 200 steps of 0.3 s: the last round lands long before the end, even on a loaded machine
-STEPS = 200
+# 600 steps of 0.3 s: a round takes well under 0.1 s, the run over 2 s, so the
+# last round lands long before the end even on a loaded machine (with 200
+# steps, a fast run on a loaded machine once ended before the third round)
+OVERRIDES = ["mission.duration_s=180"]
+STEPS = 600
+MARGIN_STEPS = 200  # the last round is sent at least this many steps before the end (checked)
 ROUNDS_AT = (5, 9, 13)  # the steps (at least) at which a round of bad input is sent
 AGENTS = ["uav-1", "uav-2"]
 R = len(ROUNDS_AT)
@@ -143,6 +147,7 @@ def test_the_injector_sent_what_the_expected_counts_say(runs: Runs) -> None:
     assert dict(runs.injector.total()) == EXPECTED_SUMMARY
     assert runs.injector.sent == 15 * R
     assert len(runs.steps_seen) == R and runs.steps_seen == sorted(runs.steps_seen)
+    assert runs.steps_seen[-1] <= STEPS - MARGIN_STEPS, f"the rounds came too late to be counted: {runs.steps_seen}"
 
 
 def test_the_clean_run_saw_no_bad_input(runs: Runs) -> None:

@@ -67,15 +67,16 @@ async def test_zenoh_lockstep_gives_the_inproc_bits(seed: int, network: list[str
 
 
 async def test_a_sigkilled_agent_is_noticed_and_the_mission_goes_on(tmp_path: Path) -> None:
-    sc = scn.load(None, ["mission.duration_s=45"])  # 150 steps
+    # 600 steps (over 2 s): the kill lands long before the end even on a loaded machine
+    sc = scn.load(None, ["mission.duration_s=180"])
     async with open_swarm(sc, tmp_path, "lockstep") as live:
         await live.wait_until(lambda p: p["step"] >= 40, timeout_s=60)
         live.kill("uav-2")
         await live.wait_finished(120)
         summary = live.summary()
-    assert summary["steps"] == 150
+    assert summary["steps"] == 600
     assert [d["id"] for d in summary["died"]] == ["uav-2"]
-    assert 40 <= summary["died"][0]["step"] < 150
+    assert 40 <= summary["died"][0]["step"] < 600
     rows = _timeline(tmp_path)
     died = summary["died"][0]["step"]
     assert all("uav-2" in r["agents"] for r in rows[:died])
@@ -84,7 +85,7 @@ async def test_a_sigkilled_agent_is_noticed_and_the_mission_goes_on(tmp_path: Pa
 
 
 async def test_a_killed_world_fails_the_run_naming_it(tmp_path: Path) -> None:
-    sc = scn.load(None, ["mission.duration_s=60"])
+    sc = scn.load(None, ["mission.duration_s=180"])  # 600 steps: the kill lands long before the end
     with pytest.raises(ProcessFailed) as err:
         async with open_swarm(sc, tmp_path, "lockstep") as live:
             await live.wait_until(lambda p: p["step"] >= 10, timeout_s=60)
