@@ -25,6 +25,7 @@ from agents.records import ObsRecord
 from swarm.core import probmap
 from swarm.core.camera import CameraPose, footprint_cells
 from swarm.core.grid import Grid
+from swarm.core.memo import keep
 from swarm.core.tracker import Tracker, TrackerParams, TrackerState
 from swarm.scenario import Scenario
 
@@ -84,9 +85,7 @@ class BeliefModel:
             cam = CameraPose(p.x_m, p.y_m, p.h_m, p.heading_rad, g.pan_rad, g.tilt_rad)
             cells = footprint_cells(self.grid, cam, fov_rad, range_m)
             cells.setflags(write=False)
-            if len(self._footprints) >= max(FOOTPRINT_CACHE, FOOTPRINTS_PER_UAV * len(self.cameras)):
-                del self._footprints[next(iter(self._footprints))]  # the least recently used
-            self._footprints[key] = cells
+            keep(self._footprints, key, cells, max(FOOTPRINT_CACHE, FOOTPRINTS_PER_UAV * len(self.cameras)))
         return cells
 
     def imprint(self, q: np.ndarray, centre_xy: tuple[float, float], sigma_m: float) -> None:
@@ -94,10 +93,7 @@ class BeliefModel:
         key = (centre_xy[0], centre_xy[1], sigma_m)
         values = self._imprints.get(key)
         if values is None:
-            values = probmap.imprint_values(self.grid, centre_xy, sigma_m)
-            if len(self._imprints) >= IMPRINT_CACHE:
-                del self._imprints[next(iter(self._imprints))]
-            self._imprints[key] = values
+            values = keep(self._imprints, key, probmap.imprint_values(self.grid, centre_xy, sigma_m), IMPRINT_CACHE)
         probmap.apply_imprint(q, values)
 
 

@@ -71,26 +71,19 @@ class WorldSide:
     def observe(self) -> dict[str, UavObservation]:
         return self.world.observe()
 
-    def finish(
-        self,
-        observations: dict[str, UavObservation],
-        commands: dict[str, Command],
-        reports: dict[str, AgentReport],
-    ) -> None:
-        """Record step k's truth and reports, then apply the commands: k -> k + 1."""
-        self.measure(self.settle(observations, commands, reports))
-
     def settle(
         self,
         observations: dict[str, UavObservation],
         commands: dict[str, Command],
         reports: dict[str, AgentReport],
     ) -> Settled:
-        """What the next step waits for: step k's bookkeeping (what was found,
-        whether the run stops) and the commands applied, k -> k + 1. The rest
-        of :meth:`finish` (the oracle's fold, the metrics) is :meth:`measure`
-        of the result, which the Zenoh world runs while the agents compute
-        step k + 1: the same operations, so the same bits."""
+        """Record step k's truth and reports, then apply the commands: k -> k + 1.
+
+        This is what the next step waits for: the step's bookkeeping (what was
+        found, whether the run stops) and the commands applied. The rest (the
+        oracle's fold, the metrics) is :meth:`measure` of the result, which
+        the in-process driver runs at once and the Zenoh world while the
+        agents compute step k + 1: the same operations, so the same bits."""
         truth = Truth(
             step=self.step,
             target_xy=self.world.state.target_xy.copy(),
@@ -188,4 +181,4 @@ def _one_step(k: int, side: WorldSide, brains: dict[str, AgentBrain], radio: Rad
         kinds = wire.radio_parts(bundle) if with_map else None
         reports[uid] = report_of(uid, k, brain.mode, brain.confirmed_tracks(), brain.belief.q, size, with_map, kinds,
                                  digest=side.recorder.timeline)
-    side.finish(observations, commands, reports)
+    side.measure(side.settle(observations, commands, reports))

@@ -29,6 +29,8 @@ import numpy as np
 from filterpy.kalman import update as kf_update
 from numpy import dot
 
+from swarm.core.memo import keep
+
 # the LAPACK inverse ``numpy.linalg.inv`` calls, without its checks (a singular
 # matrix gives non-finite values instead of an error; see ``update``)
 _inv = getattr(getattr(np.linalg, "_umath_linalg", None), "inv", None)
@@ -106,7 +108,4 @@ class KalmanMemo:
     def _keep(self, table: dict[bytes, tuple[np.ndarray, np.ndarray]], key: bytes,
               x: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         self.misses += 1
-        if len(table) >= self.entries:
-            del table[next(iter(table))]  # the oldest
-        out = table[key] = (frozen(x), frozen(P))
-        return out
+        return keep(table, key, (frozen(x), frozen(P)), self.entries)

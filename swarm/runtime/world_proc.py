@@ -26,7 +26,7 @@ from netem.radio import counters_from_wire
 from swarm import keys, wire
 from swarm.bus import Bus, Overflow
 from swarm.core.camera import footprint_polygon
-from swarm.lockstep import WorldSide
+from swarm.lockstep import Settled, WorldSide
 from swarm.outputs import write_run
 from swarm.runtime.common import (
     STARTUP_TIMEOUT_S,
@@ -159,9 +159,7 @@ class WorldProcess:
             for uid in sorted(set(obs) - set(self.cmds)):
                 log.warning("%s died at step %d", uid, k)
                 self.side.kill(uid)
-            cmds = {u: m for u, m in self.cmds.items() if u in obs}
-            settled = self.side.settle({u: obs[u] for u in cmds}, {u: m.command for u, m in cmds.items()},
-                                       {u: m.report for u, m in cmds.items()})
+            settled = self._settle(obs)
             self.cmds = {}
             obs = self._publish_obs() if not self.side.done() and not self.stop.is_set() else None
             self.side.measure(settled)
@@ -194,16 +192,19 @@ class WorldProcess:
         for uid in sorted(obs):
             if uid in self.members.dead:
                 self.side.kill(uid)
-        self._finish({u: o for u, o in obs.items() if u not in self.members.dead})
+        self.side.measure(self._settle({u: o for u, o in obs.items() if u not in self.members.dead}))
+        self._publish_progress()
 
-    def _finish(self, obs: dict[str, Any]) -> None:
+    def _settle(self, obs: dict[str, Any]) -> Settled:
+        """:meth:`WorldSide.settle` of the step with the commands heard for
+        ``obs``: in lockstep only the UAVs that sent one are observed, in
+        realtime every live UAV is (one without a command holds course)."""
         cmds = {u: m for u, m in self.cmds.items() if u in obs}
-        self.side.finish(
+        return self.side.settle(
             {u: obs[u] for u in cmds} if self.mode == "lockstep" else obs,
             {u: m.command for u, m in cmds.items()},
             {u: m.report for u, m in cmds.items()},
         )
-        self._publish_progress()
 
     def _publish_progress(self, force: bool = False) -> None:
         """The progress message, at most every PROGRESS_EVERY_S of wall time
