@@ -62,3 +62,18 @@ def test_the_checker_catches_a_violation() -> None:
     tree = ast.parse("import asyncio\nimport numpy as np\nx = np.random.rand(3)\nprint(x)\n")
     assert "asyncio" in _imports(tree)
     assert set(_bad_calls(tree)) == {"print", "np.random.rand"}
+
+
+def test_process_start_skips_heavy_imports_it_does_not_need() -> None:
+    """A swarm's processes start faster (``startup_s``) without filterpy (its
+    ``kalman`` package pulls in scipy.stats, for a fallback used only with a
+    singular S) and scipy.ndimage (only law A of propagation needs it)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, swarm.cli, swarm.runtime.run, swarm.runtime.world_proc, swarm.runtime.agent_proc;"
+        "print(sorted(m for m in ('filterpy', 'scipy.ndimage', 'scipy.stats', 'matplotlib') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert out.stdout.strip() == "[]"

@@ -26,7 +26,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from filterpy.kalman import update as kf_update
 from numpy import dot
 
 from swarm.core.memo import keep
@@ -99,6 +98,9 @@ class KalmanMemo:
         S = dot(dot(H, P), self._HT) + R
         S_inv = _inverse(S)
         if not all(map(math.isfinite, S_inv.flat)):
+            # rare: imported here, as filterpy.kalman pulls in scipy.stats (0.3 s at every process start)
+            from filterpy.kalman import update as kf_update
+
             return kf_update(x, P, z, R, H=H)
         K = dot(dot(P, self._HT), S_inv)
         x = x + dot(K, y)

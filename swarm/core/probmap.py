@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
-from scipy import ndimage
 
 from .grid import Grid
 
@@ -174,6 +173,8 @@ def propagate(q: np.ndarray, prop: Propagation, scratch: Scratch | None = None) 
 
 def _propagate_a(q: np.ndarray, prop: Propagation) -> None:
     """Law A: every cell within R_sp of a 0.5 cell becomes 0.5."""
+    from scipy import ndimage  # here: only law A needs it, and it costs 0.2 s at every process start
+
     reached = ndimage.binary_dilation(q == UNKNOWN, structure=prop.structure())
     q[reached] = UNKNOWN  # eq. 14.2
 
