@@ -12,6 +12,13 @@ A record of the belief's own step is exact. A record of an earlier step
 chapter's broadcast scheme does: what arrives is used when it arrives.
 Everything is deterministic: the same records in the same order give the
 same bits. ``copy()`` is deep, so a belief can be checkpointed.
+
+Each operation has a tracker half and a map half (:func:`advance_tracks`,
+:func:`track_record`; :func:`advance_map`, :func:`map_record`). The tracks
+never depend on the map, and the map depends on the tracks only through the
+imprint keys the tracker half returns, so a fold over many steps may run the
+tracker halves first and the map halves after (as ``replay`` does): the same
+operations in the same order on each side, so the same bits.
 """
 
 from __future__ import annotations
@@ -117,30 +124,23 @@ class Belief:
     def advance(self, model: BeliefModel, step: int) -> list[str]:
         """Propagate to ``step``; return the ids of confirmed tracks lost on the way."""
         while self.step < step:
-            probmap.propagate(self.q, model.propagation)  # (14.2) / (14.5)
+            advance_map(model, self.q)
             self.step += 1
             self.imprints = ()
-        return [t.id for t in model.tracker.predict_to(self.tracks, self.step)]
+        return advance_tracks(model, self.tracks, self.step)
 
-    def apply(self, model: BeliefModel, rec: ObsRecord) -> list[str]:
-        """Fold one record in; return the ids of the tracks it updated."""
-        probmap.bayes_no_detection(self.q, model.footprint(rec), model.alpha, model.beta)
-        return self.apply_tracks(model, rec)
+    def apply(self, model: BeliefModel, rec: ObsRecord) -> None:
+        """Fold one record in: its Bayes update and its tracks' imprints on
+        the map, its detections into the tracker."""
+        self.imprints = track_record(model, self.tracks, self.step, rec)
+        map_record(model, self.q, rec, self.imprints)
 
-    def apply_tracks(self, model: BeliefModel, rec: ObsRecord) -> list[str]:
-        """The tracker half of :meth:`apply`: detections associated, updated,
-        initiated; each updated track imprinted on the map."""
-        self.imprints = ()
-        if len(rec.detections) == 0:
-            return []
-        updated = model.tracker.update_tracks(self.tracks, self.step, rec.detections, rec.origin)
-        keys = []
-        for track in updated:
-            sigma = max(track.sigma_m, model.imprint_min_sigma_m)
-            keys.append((track.x.item(0), track.x.item(1), sigma))
-            model.imprint(self.q, keys[-1][:2], sigma)
-        self.imprints = tuple(keys)
-        return [t.id for t in updated]
+    def apply_tracks(self, model: BeliefModel, rec: ObsRecord) -> None:
+        """:meth:`apply` without the Bayes update: detections associated,
+        updated, initiated; each updated track imprinted on the map."""
+        self.imprints = track_record(model, self.tracks, self.step, rec)
+        for cx, cy, sigma in self.imprints:
+            model.imprint(self.q, (cx, cy), sigma)
 
     def apply_before_last(self, model: BeliefModel, rec: ObsRecord) -> None:
         """Fold in, as if it came before the records already applied at this
@@ -150,6 +150,36 @@ class Belief:
         their cells whatever they held, are written again after it."""
         if len(rec.detections):
             raise ValueError("a record with detections cannot be folded out of order")
-        probmap.bayes_no_detection(self.q, model.footprint(rec), model.alpha, model.beta)
-        for cx, cy, sigma in self.imprints:
-            model.imprint(self.q, (cx, cy), sigma)
+        map_record(model, self.q, rec, self.imprints)
+
+
+def advance_map(model: BeliefModel, q: np.ndarray) -> None:
+    """The map half of :meth:`Belief.advance`, one step: the unknown spreads."""
+    probmap.propagate(q, model.propagation)  # (14.2) / (14.5)
+
+
+def advance_tracks(model: BeliefModel, tracks: TrackerState, step: int) -> list[str]:
+    """The tracker half of :meth:`Belief.advance`: every track predicted to
+    ``step``; returns the ids of the confirmed tracks lost on the way."""
+    return [t.id for t in model.tracker.predict_to(tracks, step)]
+
+
+def track_record(model: BeliefModel, tracks: TrackerState, step: int, rec: ObsRecord) -> tuple[ImprintKey, ...]:
+    """The tracker half of :meth:`Belief.apply`: the record's detections
+    associated, updated, initiated (``tracks`` at ``step``). Returns the
+    imprint keys of the tracks it updated, in id order. The tracks never
+    depend on the map, so a fold may run this half over many steps first."""
+    if len(rec.detections) == 0:
+        return ()
+    updated = model.tracker.update_tracks(tracks, step, rec.detections, rec.origin)
+    floor = model.imprint_min_sigma_m
+    return tuple((t.x.item(0), t.x.item(1), max(t.sigma_m, floor)) for t in updated)
+
+
+def map_record(model: BeliefModel, q: np.ndarray, rec: ObsRecord, keys: tuple[ImprintKey, ...]) -> None:
+    """The map half of :meth:`Belief.apply`: the Bayes no-detection update
+    over the record's footprint, then the imprints ``keys`` (those
+    :func:`track_record` returned for it)."""
+    probmap.bayes_no_detection(q, model.footprint(rec), model.alpha, model.beta)
+    for cx, cy, sigma in keys:
+        model.imprint(q, (cx, cy), sigma)

@@ -113,13 +113,27 @@ class AgentBrain:
     def step(
         self, step: int, pose: Pose, gimbal: Gimbal, detections: np.ndarray, inbox: Sequence[RadioBundle]
     ) -> tuple[Command, RadioBundle]:
-        for bundle in sorted(inbox, key=lambda b: (b.sender, b.step)):
-            if bundle.sender != self.id:
-                self.fusion.ingest(bundle)
+        self.hear(inbox)
         own = own_record(self.id, step, pose, gimbal, detections)
         self.lost += [(step, tid) for tid in self.fusion.observe(step, own)]
         command = self._decide(step, pose)
         return command, self.fusion.outgoing(step, own.pose, self.mode)
+
+    def hear(self, inbox: Sequence[RadioBundle]) -> None:
+        """Hand the strategy the bundles delivered (canonical order: sender, step)."""
+        for bundle in sorted(inbox, key=lambda b: (b.sender, b.step)):
+            if bundle.sender != self.id:
+                self.fusion.ingest(bundle)
+
+    def prepare(self, step: int, inbox: Sequence[RadioBundle]) -> None:
+        """What :meth:`step` does first, done ahead (the runtime's agents
+        call it while they wait for the world): :meth:`hear` the bundles
+        delivered at ``step``, and let the strategy fold them in if it can
+        (``replay``'s ``prepare``). :meth:`step` then gives the same bits."""
+        self.hear(inbox)
+        ahead = getattr(self.fusion, "prepare", None)
+        if ahead is not None:
+            ahead(step)
 
     @property
     def belief(self) -> Belief:

@@ -61,6 +61,8 @@ async def test_zenoh_lockstep_gives_the_inproc_bits(seed: int, network: list[str
         assert mine == theirs
     assert summary["bad_input"] == {}
     assert set(summary["runtime"]["agent_busy_s"]) == {"uav-1", "uav-2"}  # every final map arrived
+    # the agents heard (and, with replay, folded) most steps' bundles ahead, while the world settled
+    assert all(n > sc.mission.steps // 2 for n in summary["runtime"]["agent_prepared_steps"].values())
     assert summary["comm"]["sent"] == 2 * sc.mission.steps  # netem's decisions, counted per receiver
     if any(x.startswith("network.") for x in network):
         assert summary["comm"]["delivered"] < summary["comm"]["sent"]

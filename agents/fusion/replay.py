@@ -121,9 +121,9 @@ from __future__ import annotations
 import bisect
 from collections.abc import Iterable, Sequence
 
-from agents.belief import Belief, BeliefModel
+from agents.belief import Belief, BeliefModel, ImprintKey, advance_map, advance_tracks, map_record, track_record
 from agents.records import MODES, ObsRecord, Pose, RadioBundle
-from swarm.core.tracker import Track
+from swarm.core.tracker import Track, TrackerState
 
 # Size estimate of a bundle as swarm.wire.encode_radio writes it (msgpack,
 # records as [origin, seq, step, float32 block]): exact but for integers,
@@ -148,6 +148,7 @@ DENSE_BYTES = 8 << 20
 MAX_DOUBLINGS = 2  # of the resend interval of a record a peer may hold above a gap
 
 Key = tuple[str, int]  # (origin, seq)
+ImprintKey_s = tuple[ImprintKey, ...]  # a record's imprints
 
 
 def _str_bytes(text: str) -> int:
@@ -376,26 +377,54 @@ class Replay:
         confirmed tracks the fold lost on the steps new to the belief."""
         if step < self._done:
             raise ValueError(f"the belief is at step {self._done}: cannot fold to {step}")
+        lost = self._fold(step, self._settle_target(step))
+        if step % self.checkpoint_every == 0:  # often enough for memory; each pass scans the store
+            self._compact()
+        return lost
+
+    def prepare(self, step: int) -> None:
+        """Ahead of ``observe(step)``, once the bundles delivered at ``step``
+        are ingested: fold in now the records they brought of steps already
+        folded (the rollback that observe would start with), with the
+        settled copy observe would choose. The same operations in the same
+        order, so observe then gives the same bits, and the same stats; the
+        runtime's agents call this while the world settles the step."""
+        if step == self._done + 1 and self._dirty is not None and self._dirty <= self._done:
+            self._fold(self._done, self._settle_target(step))
+
+    def _fold(self, step: int, settle: int | None) -> list[str]:
+        """:meth:`fold_to` without compaction, keeping the settled copy at the
+        end of step ``settle`` if it replays it."""
         belief, start, new_from = self.belief, self._done, self._done + 1
         lost: list[str] = []
         if self._dirty is not None and self._dirty <= self._done:
             belief, start = self._restore(self._dirty)
             self.stats["rollbacks"] += 1
         self._dirty = None
-        settle = self._settle_target(step)
-        for s in range(start + 1, step + 1):
+        model, tracks = self.model, belief.tracks
+        plan: list[tuple[int, list[ImprintKey_s], TrackerState | None]] = []
+        for s in range(start + 1, step + 1):  # the tracker halves first (see agents.belief) ...
             if s == step:
-                self._view = (s - 1, [t.copy() for t in self.model.tracker.confirmed(belief.tracks)])
-            gone = belief.advance(self.model, s)
+                self._view = (s - 1, [t.copy() for t in model.tracker.confirmed(tracks)])
+            gone = advance_tracks(model, tracks, s)
             if s >= new_from:
                 lost += gone
-            for rec in self._by_step.get(s, ()):
-                belief.apply(self.model, rec)
-            self._checkpoint(s, belief, settle)
+            keys = [track_record(model, tracks, s, rec) for rec in self._by_step.get(s, ())]
+            plan.append((s, keys, tracks.copy() if self._keeps(s, settle) else None))
+        at, last = belief.step, belief.imprints
+        for s, keys, kept in plan:  # ... then the map halves, each pass's working set hot in cache
+            while at < s:  # as Belief.advance (the initial belief is at step 0, not -1)
+                advance_map(model, belief.q)
+                at += 1
+            for rec, ks in zip(self._by_step.get(s, ()), keys):
+                map_record(model, belief.q, rec, ks)
+            last = keys[-1] if keys else ()
+            if kept is not None:
+                self._checkpoint(s, Belief(s, belief.q.copy(), kept, last), settle)
+        if plan:
+            belief.step, belief.imprints = step, last
         self.stats["replayed_steps"] += max(0, min(self._done, step) - start)
         self.belief, self._done = belief, max(start, step)
-        if step % self.checkpoint_every == 0:  # often enough for memory; each pass scans the store
-            self._compact()
         return lost
 
     def shared_view(self, step: int, timeout_steps: int) -> tuple[list[Track], list[tuple[str, Pose]]]:
@@ -529,10 +558,15 @@ class Replay:
         live = [n for o, n in self._newest.items() if o != self.id and n >= step - self.live_window]
         return min([step - 1] + live) if live else None
 
-    def _checkpoint(self, s: int, belief: Belief, settle: int | None) -> None:
-        copy = None
+    def _keeps(self, s: int, settle: int | None) -> bool:
+        """Whether the fold keeps a copy of its belief at the end of step ``s``."""
+        return bool(self.dense_steps) or s % self.checkpoint_every == 0 or s == settle
+
+    def _checkpoint(self, s: int, copy: Belief, settle: int | None) -> None:
+        """Keep ``copy``, the belief at the end of step ``s`` (never mutated
+        after), in the ring and as the settled copy if ``s == settle``."""
         if s % self.checkpoint_every == 0 or self.dense_steps:
-            copy = self._ring[s] = belief.copy()
+            self._ring[s] = copy
             # Steps are checkpointed one after the other (a rollback only drops
             # the newest), so the one step leaving the dense window (steps >
             # s - dense_steps) is s - dense_steps: dropped unless it is sparse,
@@ -545,7 +579,7 @@ class Replay:
                 for t in sparse[: max(0, len(sparse) - self.checkpoints)]:
                     del self._ring[t]
         if s == settle:
-            self._settled = (s, copy if copy is not None else belief.copy())
+            self._settled = (s, copy)
 
     # -- compaction ----------------------------------------------------------
     def _compact(self) -> None:

@@ -4,7 +4,9 @@ Lockstep (DESIGN.md section 2): the agent takes the world's observation of
 step k, waits until it holds the bundle of step k - 1 of every live peer
 (live: observed by the world at k and with its liveliness token still
 there), hands the brain the bundles the radio delivers at k, and publishes
-its radio bundle and then its command (with its report) for k. Realtime:
+its command (with its report) and then its radio bundle for k. While it
+waits for the observation of k, once every peer's bundle of k - 1 is in,
+it hands the brain what the radio delivers at k ahead (``_prepare``). Realtime:
 the same, but it never waits for peers: the brain gets what has arrived.
 
 The agent stops on the world's or the launcher's ``stop``, on SIGINT or
@@ -59,6 +61,9 @@ class Agent:
         self.latency_ms: list[float] = []
         self.busy_s = 0.0  # time spent stepping (brain, encode, publish), for the runtime counters
         self.step = -1
+        self.prepared = -1  # the step whose delivered bundles the brain heard ahead (_prepare)
+        self.prepared_n = 0  # steps prepared ahead
+        self.stepped_q: np.ndarray | None = None  # the map at the end of the last step, when prepared past it
         self.stop_step: int | None = None  # the world's last step + 1, when it ends the run
         n = self.notify
         self.obs_sub = bus.subscribe(keys.obs(run_id, uav_id), 64, Overflow.DROP_NEWEST, n)
@@ -173,11 +178,32 @@ class Agent:
         def ready() -> bool:
             self._pump()
             box[0] = box[0] or self._next_obs()
+            if box[0] is None:
+                self._prepare()
             return box[0] is not None or self.stop.is_set()
 
         timeout = STARTUP_TIMEOUT_S if self.step < 0 else STEP_TIMEOUT_S
         await wait_for(self.notify, ready, timeout, lambda: f"the observation of step {self.step + 1}")
         return box[0]
+
+    def _prepare(self) -> None:
+        """Lockstep, while the world settles step k: once every peer's bundle
+        of k is in (each peer's bundles arrive in order), what the radio
+        delivers at k + 1 is known, so the brain hears it and folds it in now
+        (:meth:`AgentBrain.prepare`), off the step's critical path. Anything
+        delivered later is heard at the step as usual. Not done when a peer
+        is missing (it may be dead: then the step waits as usual)."""
+        k = self.step
+        if self.mode != "lockstep" or k < 0 or self.prepared > k:
+            return
+        if any(self.held.get(u.id, -1) < k for u in self.sc.uavs if u.id != self.id):
+            return
+        self.prepared = k + 1
+        self.prepared_n += 1
+        t0 = time.perf_counter()
+        self.stepped_q = self.brain.belief.q.copy()  # the map of step k, for the final message if k is the last
+        self.brain.prepare(k + 1, self.radio.deliver(k + 1, self.id))
+        self.busy_s += time.perf_counter() - t0
 
     def _missing(self, obs: wire.ObsMessage) -> list[str]:
         return [p for p in obs.live if p != self.id and self.held.get(p, -1) < obs.step - 1]
@@ -196,18 +222,22 @@ class Agent:
             self.id, k, self.brain.mode, self.brain.confirmed_tracks(), self.brain.belief.q, len(radio), with_map,
             wire.radio_parts(bundle) if with_map else None,
         )
-        self.bus.put(keys.radio(self.run, self.id), radio)
+        # the command first: the world waits for it, the peers only at the next step
         self.bus.put(keys.cmd(self.run, self.id), wire.encode_cmd(wire.CmdMessage(cmd, report)))
+        self.bus.put(keys.radio(self.run, self.id), radio)
         self.step = k
         self.busy_s += time.perf_counter() - t0
 
     def _send_final(self) -> None:
-        stats: dict[str, float] = {"radio_latency_n": float(len(self.latency_ms)), "busy_s": self.busy_s}
+        stats: dict[str, float] = {
+            "radio_latency_n": float(len(self.latency_ms)), "busy_s": self.busy_s, "prepared_steps": float(self.prepared_n),
+        }
         if self.latency_ms:
             p50, p99 = np.percentile(self.latency_ms, [50, 99])
             stats.update(radio_latency_p50_ms=float(p50), radio_latency_p99_ms=float(p99))
         comm = counters_to_wire(self.radio.counters)
-        msg = wire.FinalMessage(self.id, max(self.step, 0), self.brain.belief.q, dict(self.bad.counts), stats, comm)
+        q = self.stepped_q if self.prepared > self.step and self.stepped_q is not None else self.brain.belief.q
+        msg = wire.FinalMessage(self.id, max(self.step, 0), q, dict(self.bad.counts), stats, comm)
         self.bus.put(keys.final(self.run, self.id), wire.encode_final(msg))
 
 

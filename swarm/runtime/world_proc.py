@@ -260,6 +260,7 @@ class WorldProcess:
             **self.runtime,
             **_latency(self.finals),
             "agent_busy_s": {u: f.stats.get("busy_s") for u, f in sorted(self.finals.items())},
+            "agent_prepared_steps": {u: f.stats.get("prepared_steps") for u, f in sorted(self.finals.items())},
         }
         maps = {u: f.q for u, f in self.finals.items()}
         write_run(self.out, self.sc, summary, rec.rows, maps, self._footprints())
