@@ -231,6 +231,38 @@ def test_a_record_sixty_steps_late_equals_the_oracle() -> None:
     assert ("uav-2", 40) in f.holdings() and f.digest() == (("uav-1", 100), ("uav-2", 99), ("uav-3", 99))
 
 
+def test_prepare_ahead_gives_the_bits_and_stats_of_observe_alone() -> None:
+    """The runtime's agents fold the bundles delivered at k while the world
+    settles k (``prepare``): the beliefs, checkpoints, views and stats are
+    then those of a UAV that only observes, at every step."""
+    n = 160
+    recs = straight_records(n, seed=3)
+    ahead, plain = Channel(5, loss=0.3, max_extra=12, dup=0.1), Channel(5, loss=0.3, max_extra=12, dup=0.1)
+    a = {u: Replay(MODEL, u, IDS) for u in IDS}
+    b = {u: Replay(MODEL, u, IDS) for u in IDS}
+    early = 0  # rollbacks done by prepare
+    for k in range(n):
+        for uid in IDS:
+            for f, ch in ((a[uid], ahead), (b[uid], plain)):
+                for got in ch.deliver(k, uid):
+                    f.ingest(got)
+            before = a[uid].stats["rollbacks"]
+            a[uid].prepare(k)
+            early += a[uid].stats["rollbacks"] - before
+            lost = a[uid].observe(k, recs[uid][k]), b[uid].observe(k, recs[uid][k])
+            assert lost[0] == lost[1]
+            assert_same(a[uid].belief, b[uid].belief)
+            assert a[uid].stats == b[uid].stats
+            assert sorted(a[uid]._ring) == sorted(b[uid]._ring)
+            assert (a[uid]._settled or (None,))[0] == (b[uid]._settled or (None,))[0]
+            assert [t.id for t in a[uid]._view[1]] == [t.id for t in b[uid]._view[1]]
+            pose = recs[uid][k].pose
+            ahead.send(a[uid].outgoing(k, pose, "global_search"))
+            plain.send(b[uid].outgoing(k, pose, "global_search"))
+    assert early > 20  # prepare did the rollbacks, not observe
+    assert sum(f.stats["rollbacks"] for f in b.values()) >= early
+
+
 def test_records_of_future_steps_are_held_not_folded() -> None:
     recs = straight_records(12)
     f = Replay(MODEL, "uav-1", IDS)
