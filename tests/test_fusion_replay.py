@@ -263,6 +263,45 @@ def test_prepare_ahead_gives_the_bits_and_stats_of_observe_alone() -> None:
     assert sum(f.stats["rollbacks"] for f in b.values()) >= early
 
 
+def test_a_replay_longer_than_the_dense_window_keeps_the_ring_of_an_on_time_fold(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A record 150 steps late replays 159 steps, copying only the steps its
+    ring keeps: the checkpoints are then those of a UAV that had the record
+    on time, bit for bit."""
+    recs = straight_records(171)
+    late = recs["uav-2"][20]
+    slow, prompt = Replay(MODEL, "uav-1", IDS), Replay(MODEL, "uav-1", IDS)
+    for k in range(170):
+        for f in (slow, prompt):
+            if k > 0:
+                f.ingest(bundle("uav-2", k - 1, [r for r in [recs["uav-2"][k - 1]] if f is prompt or r is not late]))
+                f.ingest(bundle("uav-3", k - 1, [recs["uav-3"][k - 1]]))
+            f.observe(k, recs["uav-1"][k])
+    copies: list[int] = []
+    real = Replay._checkpoint
+
+    def counted(self: Replay, s: int, copy: Belief | None, settle: int | None) -> None:
+        if copy is not None and self is slow:
+            copies.append(s)
+        real(self, s, copy, settle)
+
+    monkeypatch.setattr(Replay, "_checkpoint", counted)
+    assert slow.stats["replayed_steps"] == 0
+    for f in (slow, prompt):
+        f.ingest(bundle("uav-2", 169, [recs["uav-2"][169]]))
+        f.ingest(bundle("uav-3", 169, [recs["uav-3"][169]] + ([late] if f is slow else [])))
+        f.observe(170, recs["uav-1"][170])
+    assert slow.stats["replayed_steps"] == 159  # 11..169, from the sparse checkpoint at 10
+    assert sorted(slow._ring) == sorted(prompt._ring) and len(slow._ring) < 100
+    for s in slow._ring:
+        assert_same(slow._ring[s], prompt._ring[s])
+    assert_same(slow.belief, prompt.belief)
+    assert slow._settled is not None
+    assert set(copies) <= set(slow._ring) | {slow._settled[0]}  # the steps the ring keeps, not all 160
+    assert len(copies) < 160 - 60
+
+
 def test_records_of_future_steps_are_held_not_folded() -> None:
     recs = straight_records(12)
     f = Replay(MODEL, "uav-1", IDS)

@@ -410,7 +410,7 @@ class Replay:
             if s >= new_from:
                 lost += gone
             keys = [track_record(model, tracks, s, rec) for rec in self._by_step.get(s, ())]
-            plan.append((s, keys, tracks.copy() if self._keeps(s, settle) else None))
+            plan.append((s, keys, tracks.copy() if self._keeps(s, settle, step) else None))
         at, last = belief.step, belief.imprints
         for s, keys, kept in plan:  # ... then the map halves, each pass's working set hot in cache
             while at < s:  # as Belief.advance (the initial belief is at step 0, not -1)
@@ -419,8 +419,7 @@ class Replay:
             for rec, ks in zip(self._by_step.get(s, ()), keys):
                 map_record(model, belief.q, rec, ks)
             last = keys[-1] if keys else ()
-            if kept is not None:
-                self._checkpoint(s, Belief(s, belief.q.copy(), kept, last), settle)
+            self._checkpoint(s, None if kept is None else Belief(s, belief.q.copy(), kept, last), settle)
         if plan:
             belief.step, belief.imprints = step, last
         self.stats["replayed_steps"] += max(0, min(self._done, step) - start)
@@ -558,15 +557,20 @@ class Replay:
         live = [n for o, n in self._newest.items() if o != self.id and n >= step - self.live_window]
         return min([step - 1] + live) if live else None
 
-    def _keeps(self, s: int, settle: int | None) -> bool:
-        """Whether the fold keeps a copy of its belief at the end of step ``s``."""
-        return bool(self.dense_steps) or s % self.checkpoint_every == 0 or s == settle
+    def _keeps(self, s: int, settle: int | None, end: int) -> bool:
+        """Whether a fold to step ``end`` keeps a copy of its belief at the
+        end of step ``s``: a sparse step, the settled one, or one still in
+        the dense window at ``end`` (in a long replay, the steps that would
+        leave it before the replay ends are not copied at all)."""
+        return s % self.checkpoint_every == 0 or s == settle or (self.dense_steps > 0 and s > end - self.dense_steps)
 
-    def _checkpoint(self, s: int, copy: Belief, settle: int | None) -> None:
+    def _checkpoint(self, s: int, copy: Belief | None, settle: int | None) -> None:
         """Keep ``copy``, the belief at the end of step ``s`` (never mutated
-        after), in the ring and as the settled copy if ``s == settle``."""
+        after; None if :meth:`_keeps` said no), in the ring and as the
+        settled copy if ``s == settle``; let the ring's oldest go."""
         if s % self.checkpoint_every == 0 or self.dense_steps:
-            self._ring[s] = copy
+            if copy is not None:
+                self._ring[s] = copy
             # Steps are checkpointed one after the other (a rollback only drops
             # the newest), so the one step leaving the dense window (steps >
             # s - dense_steps) is s - dense_steps: dropped unless it is sparse,
