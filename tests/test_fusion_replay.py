@@ -14,7 +14,9 @@ import pytest
 
 from agents.belief import Belief, BeliefModel
 from agents.brain import own_record
-from agents.fusion.replay import Replay, bundle_size, fold, record_size
+from agents.fusion.checkpoints import Checkpoints
+from agents.fusion.replay import Replay, fold
+from agents.fusion.sizes import bundle_size, record_size
 from agents.records import Gimbal, ObsRecord, Pose, RadioBundle
 from swarm import scenario as scn
 from swarm import wire
@@ -253,8 +255,8 @@ def test_prepare_ahead_gives_the_bits_and_stats_of_observe_alone() -> None:
             assert lost[0] == lost[1]
             assert_same(a[uid].belief, b[uid].belief)
             assert a[uid].stats == b[uid].stats
-            assert sorted(a[uid]._ring) == sorted(b[uid]._ring)
-            assert (a[uid]._settled or (None,))[0] == (b[uid]._settled or (None,))[0]
+            assert sorted(a[uid]._kept.ring) == sorted(b[uid]._kept.ring)
+            assert (a[uid]._kept.settled or (None,))[0] == (b[uid]._kept.settled or (None,))[0]
             assert [t.id for t in a[uid]._view[1]] == [t.id for t in b[uid]._view[1]]
             pose = recs[uid][k].pose
             ahead.send(a[uid].outgoing(k, pose, "global_search"))
@@ -279,26 +281,26 @@ def test_a_replay_longer_than_the_dense_window_keeps_the_ring_of_an_on_time_fold
                 f.ingest(bundle("uav-3", k - 1, [recs["uav-3"][k - 1]]))
             f.observe(k, recs["uav-1"][k])
     copies: list[int] = []
-    real = Replay._checkpoint
+    real = Checkpoints.put
 
-    def counted(self: Replay, s: int, copy: Belief | None, settle: int | None) -> None:
-        if copy is not None and self is slow:
+    def counted(self: Checkpoints, s: int, copy: Belief | None, settle: int | None) -> None:
+        if copy is not None and self is slow._kept:
             copies.append(s)
         real(self, s, copy, settle)
 
-    monkeypatch.setattr(Replay, "_checkpoint", counted)
+    monkeypatch.setattr(Checkpoints, "put", counted)
     assert slow.stats["replayed_steps"] == 0
     for f in (slow, prompt):
         f.ingest(bundle("uav-2", 169, [recs["uav-2"][169]]))
         f.ingest(bundle("uav-3", 169, [recs["uav-3"][169]] + ([late] if f is slow else [])))
         f.observe(170, recs["uav-1"][170])
     assert slow.stats["replayed_steps"] == 159  # 11..169, from the sparse checkpoint at 10
-    assert sorted(slow._ring) == sorted(prompt._ring) and len(slow._ring) < 100
-    for s in slow._ring:
-        assert_same(slow._ring[s], prompt._ring[s])
+    assert sorted(slow._kept.ring) == sorted(prompt._kept.ring) and len(slow._kept.ring) < 100
+    for s in slow._kept.ring:
+        assert_same(slow._kept.ring[s], prompt._kept.ring[s])
     assert_same(slow.belief, prompt.belief)
-    assert slow._settled is not None
-    assert set(copies) <= set(slow._ring) | {slow._settled[0]}  # the steps the ring keeps, not all 160
+    assert slow._kept.settled is not None
+    assert set(copies) <= set(slow._kept.ring) | {slow._kept.settled[0]}  # the steps the ring keeps, not all 160
     assert len(copies) < 160 - 60
 
 

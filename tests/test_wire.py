@@ -363,7 +363,7 @@ def test_a_brains_bundle_travels_small_and_whole() -> None:
 @pytest.mark.parametrize("n_det", [0, 1, 40])
 def test_the_replay_size_estimate_bounds_the_wire_size(n_det: int) -> None:
     from agents.brain import own_record
-    from agents.fusion.replay import bundle_size
+    from agents.fusion.sizes import bundle_size
 
     recs = [own_record(f"uav-{i}", 300 + i, Pose(*RNG.uniform(0, 2000, 4)), Gimbal(*RNG.uniform(-1, 1, 2)),
                        RNG.uniform(0, 2000, (n_det, 2))) for i in range(3)]

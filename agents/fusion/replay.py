@@ -122,24 +122,11 @@ import bisect
 from collections.abc import Iterable, Sequence
 
 from agents.belief import Belief, BeliefModel, ImprintKey, advance_map, advance_tracks, map_record, track_record
-from agents.records import MODES, ObsRecord, Pose, RadioBundle
+from agents.fusion.checkpoints import Checkpoints
+from agents.fusion.sizes import RECORD_BYTES, header_size, record_size
+from agents.records import ObsRecord, Pose, RadioBundle
 from swarm.core.tracker import Track, TrackerState
 
-# Size estimate of a bundle as swarm.wire.encode_radio writes it (msgpack,
-# records as [origin, seq, step, float32 block]): exact but for integers,
-# counted at 5 bytes (msgpack writes steps and seqs under 2**32 in 1 to 5),
-# and the list and bin headers, counted at 3. So it is an upper bound (a
-# realtime bundle adds its 11-byte send time; a record whose numbers are not
-# float32-exact, which the brain never makes, doubles its block).
-INT_BYTES = 5
-FLOAT_BYTES = 9
-RECORD_BYTES = 1 + 2 * INT_BYTES + 3 + 6 * 4  # 38 + origin + detections
-DETECTION_BYTES = 2 * 4  # x, y as float32
-# the map header, "v", "k", "u" (+ sender), "s", "m" (+ mode), "r" (+ records): 28
-BUNDLE_BYTES = 1 + 3 + 8 + 2 + (2 + INT_BYTES) + 2 + (2 + 3)
-POSE_BYTES = 2 + 2 + 4 * 4  # "p" (float32), sent only without the sender's own record of the step
-DIGEST_BYTES = 3  # the "dg" key; + its list header + the entries
-DIGEST_ENTRY_BYTES = 1 + INT_BYTES  # [origin, seq]; + the origin
 # checkpoints at every one of the newest DENSE_STEPS steps (fewer if the map is
 # large: at most DENSE_BYTES of them), so that a record d steps late replays
 # d + 1 steps, not up to d + checkpoint_every
@@ -149,37 +136,6 @@ MAX_DOUBLINGS = 2  # of the resend interval of a record a peer may hold above a 
 
 Key = tuple[str, int]  # (origin, seq)
 ImprintKey_s = tuple[ImprintKey, ...]  # a record's imprints
-
-
-def _str_bytes(text: str) -> int:
-    n = len(text.encode())
-    return n + (1 if n < 32 else 2 if n < 256 else 3)
-
-
-def _array_bytes(n: int) -> int:
-    return 1 if n < 16 else 3
-
-
-def record_size(rec: ObsRecord) -> int:
-    """Estimated bytes of one record on the wire (deterministic, an upper bound)."""
-    n = len(rec.detections)
-    return RECORD_BYTES + _str_bytes(rec.origin) + DETECTION_BYTES * n
-
-
-def header_size(sender: str, mode: str, digest: Sequence[tuple[str, int]], pose: bool = False) -> int:
-    """Estimated bytes of a bundle without its records (``pose``: it carries
-    no own record of its step, so its pose travels)."""
-    size = BUNDLE_BYTES + _str_bytes(sender) + (1 if mode in MODES else _str_bytes(mode)) + (POSE_BYTES if pose else 0)
-    if digest:
-        size += DIGEST_BYTES + _array_bytes(len(digest))
-        size += sum(DIGEST_ENTRY_BYTES + _str_bytes(o) for o, _ in digest)
-    return size
-
-
-def bundle_size(bundle: RadioBundle) -> int:
-    """Estimated bytes of a radio bundle on the wire (no map cells)."""
-    head = header_size(bundle.sender, bundle.mode, bundle.digest, pose=not bundle.carries_pose)
-    return head + sum(record_size(r) for r in bundle.records)
 
 
 def _order(rec: ObsRecord) -> Key:
@@ -254,9 +210,7 @@ class Replay:
         self._own: ObsRecord | None = None
         self._start: int | None = None  # the step of this UAV's first bundle
         # checkpoints: copies of the belief at the end of a step, never mutated
-        self._ring: dict[int, Belief] = {}
-        self._settled: tuple[int, Belief] | None = None
-        self._base: tuple[int, Belief] | None = None
+        self._kept = Checkpoints(checkpoint_every, checkpoints, dense_steps)
         self._view: tuple[int, list[Track]] = (-1, [])  # the confirmed tracks at the end of step k - 1
         self.stats = {"appended": 0, "rollbacks": 0, "replayed_steps": 0, "duplicates": 0, "stale": 0, "compactions": 0}
 
@@ -398,7 +352,7 @@ class Replay:
         belief, start, new_from = self.belief, self._done, self._done + 1
         lost: list[str] = []
         if self._dirty is not None and self._dirty <= self._done:
-            belief, start = self._restore(self._dirty)
+            belief, start = self._kept.restore(self._dirty, Belief.initial(self.model))
             self.stats["rollbacks"] += 1
         self._dirty = None
         model, tracks = self.model, belief.tracks
@@ -410,7 +364,7 @@ class Replay:
             if s >= new_from:
                 lost += gone
             keys = [track_record(model, tracks, s, rec) for rec in self._by_step.get(s, ())]
-            plan.append((s, keys, tracks.copy() if self._keeps(s, settle, step) else None))
+            plan.append((s, keys, tracks.copy() if self._kept.keeps(s, settle, step) else None))
         at, last = belief.step, belief.imprints
         for s, keys, kept in plan:  # ... then the map halves, each pass's working set hot in cache
             while at < s:  # as Belief.advance (the initial belief is at step 0, not -1)
@@ -419,7 +373,7 @@ class Replay:
             for rec, ks in zip(self._by_step.get(s, ()), keys):
                 map_record(model, belief.q, rec, ks)
             last = keys[-1] if keys else ()
-            self._checkpoint(s, None if kept is None else Belief(s, belief.q.copy(), kept, last), settle)
+            self._kept.put(s, None if kept is None else Belief(s, belief.q.copy(), kept, last), settle)
         if plan:
             belief.step, belief.imprints = step, last
         self.stats["replayed_steps"] += max(0, min(self._done, step) - start)
@@ -462,9 +416,7 @@ class Replay:
 
     def store_size(self) -> tuple[int, int]:
         """(records stored, belief copies kept): what compaction bounds."""
-        copies = {id(b) for b in self._ring.values()}
-        copies |= {id(c[1]) for c in (self._settled, self._base) if c is not None}
-        return len(self._records), len(copies)
+        return len(self._records), self._kept.copies()
 
     # -- the store ----------------------------------------------------------
     def _add(self, rec: ObsRecord) -> None:
@@ -475,7 +427,7 @@ class Replay:
             self.stats["duplicates"] += 1
             return
         self._note_pose(rec.origin, rec.step, rec.pose)
-        if self._base is not None and rec.step <= self._base[0]:
+        if self._kept.base is not None and rec.step <= self._kept.base[0]:
             self.stats["stale"] += 1  # cannot be folded any more (see compaction)
             return
         if rec.seq == wm + 1:
@@ -518,91 +470,24 @@ class Replay:
         else:
             self.belief.apply_before_last(self.model, rec)
         self.stats["appended"] += 1
-        s = self._done
-        if s in self._ring:
-            self._ring[s] = self.belief.copy()
-        if self._settled is not None and self._settled[0] == s:
-            self._settled = (s, self._ring.get(s) or self.belief.copy())
+        self._kept.retake(self._done, self.belief)
 
     def _note_pose(self, uav: str, step: int, pose: Pose) -> None:
         if step >= self._poses.get(uav, (-1, pose))[0]:
             self._poses[uav] = (step, pose)
 
     # -- checkpoints --------------------------------------------------------
-    def _restore(self, dirty: int) -> tuple[Belief, int]:
-        """Drop the checkpoints at or after ``dirty``; a working copy of the
-        newest one before it and its step ((initial, -1) if there is none)."""
-        self._ring = {s: b for s, b in self._ring.items() if s < dirty}
-        if self._settled is not None and self._settled[0] >= dirty:
-            self._settled = None
-        if self._base is not None and self._base[0] >= dirty:  # cannot happen: see _add
-            raise AssertionError("a record older than the base was folded")
-        best: tuple[int, Belief] | None = self._base
-        if self._ring:
-            s = max(self._ring)
-            if best is None or s > best[0]:
-                best = (s, self._ring[s])
-        if self._settled is not None and (best is None or self._settled[0] > best[0]):
-            best = self._settled
-        if best is None:
-            return Belief.initial(self.model), -1
-        shared = best is self._base or self._ring.get(best[0]) is best[1]
-        if best is self._settled and not shared:
-            self._settled = None  # the copy is only the settled one: work on it directly
-            return best[1], best[0]
-        return best[1].copy(), best[0]
-
     def _settle_target(self, step: int) -> int | None:
         """The step at whose end to keep the settled copy (None: keep the old one)."""
         live = [n for o, n in self._newest.items() if o != self.id and n >= step - self.live_window]
         return min([step - 1] + live) if live else None
 
-    def _keeps(self, s: int, settle: int | None, end: int) -> bool:
-        """Whether a fold to step ``end`` keeps a copy of its belief at the
-        end of step ``s``: a sparse step, the settled one, or one still in
-        the dense window at ``end`` (in a long replay, the steps that would
-        leave it before the replay ends are not copied at all)."""
-        return s % self.checkpoint_every == 0 or s == settle or (self.dense_steps > 0 and s > end - self.dense_steps)
-
-    def _checkpoint(self, s: int, copy: Belief | None, settle: int | None) -> None:
-        """Keep ``copy``, the belief at the end of step ``s`` (never mutated
-        after; None if :meth:`_keeps` said no), in the ring and as the
-        settled copy if ``s == settle``; let the ring's oldest go."""
-        if s % self.checkpoint_every == 0 or self.dense_steps:
-            if copy is not None:
-                self._ring[s] = copy
-            # Steps are checkpointed one after the other (a rollback only drops
-            # the newest), so the one step leaving the dense window (steps >
-            # s - dense_steps) is s - dense_steps: dropped unless it is sparse,
-            # and then the sparse ones beyond the newest ``checkpoints`` go.
-            every, out = self.checkpoint_every, s - self.dense_steps
-            if out % every:
-                self._ring.pop(out, None)
-            else:
-                sparse = sorted(t for t in self._ring if t % every == 0 and t <= out)
-                for t in sparse[: max(0, len(sparse) - self.checkpoints)]:
-                    del self._ring[t]
-        if s == settle:
-            self._settled = (s, copy)
-
     # -- compaction ----------------------------------------------------------
     def _compact(self) -> None:
         b = self._held_by_everyone()
-        if b is None or (self._base is not None and b <= self._base[0]):
+        s0 = None if b is None else self._kept.rebase(b)
+        if s0 is None:
             return
-        cands = [(s, c) for s, c in self._ring.items() if s <= b]
-        if self._settled is not None and self._settled[0] <= b:
-            cands.append(self._settled)
-        if not cands:
-            return
-        base = max(cands, key=lambda c: c[0])
-        if self._base is not None and base[0] <= self._base[0]:
-            return
-        self._base = base
-        s0 = base[0]
-        self._ring = {s: c for s, c in self._ring.items() if s >= s0}
-        if self._settled is not None and self._settled[0] < s0:
-            self._settled = None
         cut = bisect.bisect_right(self._keys, (s0, "\U0010ffff", 1 << 62))
         for step, origin, seq in self._keys[:cut]:
             key = (origin, seq)
