@@ -12,6 +12,7 @@ from swarm.core.grid import Grid
 from swarm.core.metrics import binary_entropy_bits as entropy_bits
 from swarm.core.probmap import (
     BLOCK_CELLS,
+    SPARSE_SHARE,
     Propagation,
     Scratch,
     bayes_no_detection,
@@ -210,6 +211,22 @@ def test_propagate_on_sparse_maps_equals_the_where_formula(
         a = q.copy()
         propagate(a, CHAPTER, scratch)
         assert a.tobytes() == expected.tobytes()
+
+
+@pytest.mark.parametrize("unknown_share", [0.0005, 0.002, 0.01, 0.05, 0.3])
+def test_law_b_gives_the_transcriptions_bits_on_either_side_of_the_sparse_share(unknown_share: float) -> None:
+    """A few moving cells are updated alone, many by whole rows: both give the
+    transcription's bits (the chapter's grid, a share of its cells at 0.5)."""
+    rng = np.random.default_rng(int(unknown_share * 1e4))
+    q = rng.random((76, 128)) * 0.4
+    q[rng.random(q.shape) < unknown_share] = 0.5
+    eq = q == 0.5
+    moving = int((~eq & (np.pad(eq, 1)[:-2, 1:-1] | np.pad(eq, 1)[2:, 1:-1]
+                         | np.pad(eq, 1)[1:-1, :-2] | np.pad(eq, 1)[1:-1, 2:])).sum())
+    oracle = np.array(transcription_propagate(q.tolist(), CHAPTER))
+    propagate(q, CHAPTER)
+    assert q.tobytes() == oracle.tobytes()
+    assert moving > 0 and (moving * SPARSE_SHARE <= q.size) == (unknown_share < 0.05)  # both paths taken
 
 
 @pytest.mark.parametrize("shape", [(76, 128), (300, 257), (2 * _ROWS + 3, _WIDE)])

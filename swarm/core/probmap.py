@@ -29,6 +29,9 @@ UNKNOWN = 0.5
 REL_TOL = 1e-9
 # Cells per block of rows in law B: 32768 float64 = 256 KiB, fits L2.
 BLOCK_CELLS = 32768
+# Law B updates the moving cells alone (fancy indexing) when at most one in
+# SPARSE_SHARE of a block's cells moves, else whole rows (the same values).
+SPARSE_SHARE = 16
 
 _CROSS = np.array([[0, 0], [-1, 0], [1, 0], [0, -1], [0, 1]], dtype=np.intp)
 
@@ -198,6 +201,18 @@ def _step_block(qb: np.ndarray, v: _Views, p: float) -> None:
     np.logical_or(m, v.right, out=m)
     np.greater(m, v.centre, out=m)  # and not 0.5 itself: the cells that move
     v.mask_sep.fill(False)
+    moving = np.count_nonzero(m)
+    if moving == 0:
+        return
+    if moving * SPARSE_SHARE <= m.size:  # few move (a thin frontier): those alone, the same values
+        at = np.flatnonzero(m)
+        at -= at // v.width  # (nx + 1)-wide rows of the mask -> the block's cells
+        flat = qb.reshape(-1)  # a view: qb is C-contiguous rows
+        old = flat[at]
+        step = np.subtract(UNKNOWN, old)
+        np.minimum(np.maximum(step, -p, out=step), p, out=step)  # eq. 14.5
+        flat[at] = np.add(old, step, out=step)
+        return
     r0, r1 = _moving_rows(v)
     if r0 >= r1:
         return
