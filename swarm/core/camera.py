@@ -121,7 +121,7 @@ def footprint_cells(
     lhs, rhs = _terms(coef, grid.centres_x[sx] - pose.x_m, grid.centres_y[sy] - pose.y_m)
     rows = np.zeros((sy.stop - sy.start, grid.nx), dtype=bool)  # full rows: flat index = iy * nx + ix
     np.logical_and.reduce(lhs[:, None, :] <= rhs[:, :, None], axis=0, out=rows[:, sx])
-    return (np.flatnonzero(rows) + sy.start * grid.nx).astype(np.int64, copy=False)
+    return (rows.reshape(-1).nonzero()[0] + sy.start * grid.nx).astype(np.int64, copy=False)
 
 
 def look_angles(

@@ -99,14 +99,17 @@ def goal_vector(
     x, y = world[..., 0], world[..., 1]
     on_map = (x >= 0) & (y >= 0) & (x < grid.size_m[0]) & (y < grid.size_m[1])
     iy, ix = grid.index_of(x, y)
-    sampled = score_map[iy, ix] if mask is None else score_map[iy, ix] * mask[iy, ix]
-    scores = np.where(on_map, sampled, 0.0).mean(axis=1)
+    flat = iy * score_map.shape[1] + ix  # one flat index: the same cells as score_map[iy, ix]
+    sampled = score_map.take(flat) if mask is None else score_map.take(flat) * mask.take(flat)
+    n = world.shape[1]
+    # means as np.mean computes them (a sum, then a division by the count), without its wrapper
+    scores = np.add.reduce(np.where(on_map, sampled, 0.0), axis=1) / n
     best = float(scores.max())
-    candidates = np.flatnonzero(scores >= best - TIE_TOLERANCE)
-    pick = int(candidates[np.argmin(np.abs(SEGMENT_BEARINGS_RAD[candidates]))])
+    candidates = (scores >= best - TIE_TOLERANCE).nonzero()[0]
+    pick = int(candidates[np.abs(SEGMENT_BEARINGS_RAD[candidates]).argmin()])
     if best <= 0.0:
         return np.zeros(2), pick
-    return unit(world[pick].mean(axis=0) - position), pick
+    return unit(np.add.reduce(world[pick], axis=0) / n - position), pick
 
 
 def repulsion_vector(position: Vec, others: Sequence[Vec], comfort_m: float) -> Vec:

@@ -205,7 +205,7 @@ def _step_block(qb: np.ndarray, v: _Views, p: float) -> None:
     if moving == 0:
         return
     if moving * SPARSE_SHARE <= m.size:  # few move (a thin frontier): those alone, the same values
-        at = np.flatnonzero(m)
+        at = m.nonzero()[0]  # (np.flatnonzero without its wrapper: m is flat)
         at -= at // v.width  # (nx + 1)-wide rows of the mask -> the block's cells
         flat = qb.reshape(-1)  # a view: qb is C-contiguous rows
         old = flat[at]
