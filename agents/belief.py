@@ -139,8 +139,7 @@ class Belief:
         """:meth:`apply` without the Bayes update: detections associated,
         updated, initiated; each updated track imprinted on the map."""
         self.imprints = track_record(model, self.tracks, self.step, rec)
-        for cx, cy, sigma in self.imprints:
-            model.imprint(self.q, (cx, cy), sigma)
+        imprint_keys(model, self.q, self.imprints)
 
     def apply_before_last(self, model: BeliefModel, rec: ObsRecord) -> None:
         """Fold in, as if it came before the records already applied at this
@@ -181,5 +180,10 @@ def map_record(model: BeliefModel, q: np.ndarray, rec: ObsRecord, keys: tuple[Im
     over the record's footprint, then the imprints ``keys`` (those
     :func:`track_record` returned for it)."""
     probmap.bayes_no_detection(q, model.footprint(rec), model.alpha, model.beta)
+    imprint_keys(model, q, keys)
+
+
+def imprint_keys(model: BeliefModel, q: np.ndarray, keys: tuple[ImprintKey, ...]) -> None:
+    """Each track's imprint on the map, in order (later ones overwrite)."""
     for cx, cy, sigma in keys:
         model.imprint(q, (cx, cy), sigma)

@@ -96,16 +96,10 @@ class Recorder:
     def target_ids(self) -> list[str]:
         return [t.id for t in self.scenario.targets]
 
-    def record(self, truth: Truth, reports: dict[str, AgentReport], oracle_q: np.ndarray | None = None) -> None:
-        """Step k's truth and reports; on metric steps the reports carry maps
-        and ``oracle_q`` is the oracle's map (the fold of every observation)."""
-        self.note(truth, reports)
-        self.measure(truth, reports, oracle_q)
-
     def note(self, truth: Truth, reports: dict[str, AgentReport]) -> None:
-        """The part of :meth:`record` that decides whether the run stops
-        (what was found, the search done); :meth:`measure` the rest, which a
-        driver may do while the agents compute the next step."""
+        """Step k's truth and reports, the part that decides whether the run
+        stops (what was found, the search done); :meth:`measure` the rest,
+        which a driver may do while the agents compute the next step."""
         k = truth.step
         for uav in sorted(truth.detected):
             for tid in truth.detected[uav]:
@@ -117,7 +111,9 @@ class Recorder:
             self.search_done_step = k
 
     def measure(self, truth: Truth, reports: dict[str, AgentReport], oracle_q: np.ndarray | None = None) -> None:
-        """Step k's metrics and timeline row (after :meth:`note` of the step)."""
+        """Step k's metrics and timeline row (after :meth:`note` of the step);
+        on metric steps the reports carry maps and ``oracle_q`` is the
+        oracle's map (the fold of every observation)."""
         for uid, rep in sorted(reports.items()):
             est = np.array([[t[1], t[2]] for t in rep.tracks]).reshape(-1, 2)
             self._ospa.append(ospa(est, truth.target_xy, OSPA_CUTOFF_M, OSPA_P))

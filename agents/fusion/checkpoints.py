@@ -21,6 +21,8 @@ ends. Pure: no I/O, no clock.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from agents.belief import Belief
 
 Kept = tuple[int, Belief]  # (step, the belief at its end)
@@ -64,10 +66,10 @@ class Checkpoints:
         if self.settled is not None and self.settled[0] == s:
             self.settled = (s, self.ring.get(s) or belief.copy())
 
-    def restore(self, dirty: int, model_initial: Belief) -> tuple[Belief, int]:
+    def restore(self, dirty: int, initial: Callable[[], Belief]) -> tuple[Belief, int]:
         """Drop the checkpoints at or after ``dirty``; a working copy of the
-        newest one before it and its step (``model_initial`` and -1 if there
-        is none)."""
+        newest one before it and its step (``initial()`` and -1 if there is
+        none)."""
         self.ring = {s: b for s, b in self.ring.items() if s < dirty}
         if self.settled is not None and self.settled[0] >= dirty:
             self.settled = None
@@ -81,7 +83,7 @@ class Checkpoints:
         if self.settled is not None and (best is None or self.settled[0] > best[0]):
             best = self.settled
         if best is None:
-            return model_initial, -1
+            return initial(), -1
         shared = best is self.base or self.ring.get(best[0]) is best[1]
         if best is self.settled and not shared:
             self.settled = None  # the copy is only the settled one: work on it directly

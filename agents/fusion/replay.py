@@ -181,10 +181,9 @@ class Replay:
         self.model, self.id = model, uav_id
         self.uav_ids = tuple(sorted(set(uav_ids) | {uav_id}))
         self.budget_bytes = budget_bytes
-        self.checkpoint_every, self.checkpoints = checkpoint_every, checkpoints
+        self.checkpoint_every = checkpoint_every
         if dense_steps is None:  # as many as fit in DENSE_BYTES, at most DENSE_STEPS
             dense_steps = min(DENSE_STEPS, DENSE_BYTES // max(1, Belief.initial(model).q.nbytes))
-        self.dense_steps = dense_steps
         self.resend_after, self.relay_grace = resend_after, relay_grace
         self.head_resend_after = max(1, resend_after // 2)
         self.gone_after = resend_after << (MAX_DOUBLINGS + 1)
@@ -213,6 +212,11 @@ class Replay:
         self._kept = Checkpoints(checkpoint_every, checkpoints, dense_steps)
         self._view: tuple[int, list[Track]] = (-1, [])  # the confirmed tracks at the end of step k - 1
         self.stats = {"appended": 0, "rollbacks": 0, "replayed_steps": 0, "duplicates": 0, "stale": 0, "compactions": 0}
+
+    @property
+    def dense_steps(self) -> int:
+        """Steps of the newest checkpoints kept every step (see the module)."""
+        return self._kept.dense_steps
 
     # -- the Fusion contract ----------------------------------------------
     def ingest(self, bundle: RadioBundle) -> None:
@@ -352,7 +356,7 @@ class Replay:
         belief, start, new_from = self.belief, self._done, self._done + 1
         lost: list[str] = []
         if self._dirty is not None and self._dirty <= self._done:
-            belief, start = self._kept.restore(self._dirty, Belief.initial(self.model))
+            belief, start = self._kept.restore(self._dirty, lambda: Belief.initial(self.model))
             self.stats["rollbacks"] += 1
         self._dirty = None
         model, tracks = self.model, belief.tracks

@@ -17,7 +17,6 @@ from collections.abc import Sequence
 from agents.records import MODES, ObsRecord, RadioBundle
 
 INT_BYTES = 5
-FLOAT_BYTES = 9
 RECORD_BYTES = 1 + 2 * INT_BYTES + 3 + 6 * 4  # 38 + origin + detections
 DETECTION_BYTES = 2 * 4  # x, y as float32
 # the map header, "v", "k", "u" (+ sender), "s", "m" (+ mode), "r" (+ records): 28
