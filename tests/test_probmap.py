@@ -11,10 +11,7 @@ import pytest
 from swarm.core.grid import Grid
 from swarm.core.metrics import binary_entropy_bits as entropy_bits
 from swarm.core.probmap import (
-    BLOCK_CELLS,
-    SPARSE_SHARE,
     Propagation,
-    Scratch,
     bayes_no_detection,
     imprint,
     new_map,
@@ -148,7 +145,7 @@ def test_cells_without_unknown_nearby_do_not_move() -> None:
 
 # --- vectorised == transcription ----------------------------------------------
 
-_WIDE = BLOCK_CELLS // 64  # a width where a block holds 64 rows
+_WIDE = 512  # wide maps, as the old blocked law B had them (64 rows a block)
 SHAPES = [(1, 1), (1, 7), (7, 1), (2, 3), (76, 128), (65, _WIDE), (64, _WIDE), (131, _WIDE + 3), (200, 97)]
 
 
@@ -183,7 +180,7 @@ def _sparse_map(shape: tuple[int, int], spots: list[tuple[int, int]], base: floa
     return q
 
 
-_ROWS = BLOCK_CELLS // _WIDE  # rows per block at width _WIDE
+_ROWS = 64  # rows per block of the old blocked law B at width _WIDE
 SPARSE = [
     # (shape, spots): a few odd cells; negative indices count from the end
     ((76, 128), [(0, 0)]),
@@ -205,18 +202,16 @@ def test_propagate_on_sparse_maps_equals_the_where_formula(
 ) -> None:
     q = _sparse_map(shape, spots, base, spot)
     expected = _where_formula(q, CHAPTER.p_unit)
-    dirty = Scratch()  # first used on a dense map of the same shape
-    propagate(_random_map(np.random.default_rng(5), shape), CHAPTER, dirty)
-    for scratch in (None, Scratch(), dirty):
-        a = q.copy()
-        propagate(a, CHAPTER, scratch)
-        assert a.tobytes() == expected.tobytes()
+    propagate(_random_map(np.random.default_rng(5), shape), CHAPTER)  # a dense map of the same shape first
+    a = q.copy()
+    propagate(a, CHAPTER)
+    assert a.tobytes() == expected.tobytes()
 
 
 @pytest.mark.parametrize("unknown_share", [0.0005, 0.002, 0.01, 0.05, 0.3])
-def test_law_b_gives_the_transcriptions_bits_on_either_side_of_the_sparse_share(unknown_share: float) -> None:
-    """A few moving cells are updated alone, many by whole rows: both give the
-    transcription's bits (the chapter's grid, a share of its cells at 0.5)."""
+def test_law_b_gives_the_transcriptions_bits_at_any_share_of_unknown_cells(unknown_share: float) -> None:
+    """From a thin frontier to a third of the map at 0.5, the transcription's
+    bits (the chapter's grid)."""
     rng = np.random.default_rng(int(unknown_share * 1e4))
     q = rng.random((76, 128)) * 0.4
     q[rng.random(q.shape) < unknown_share] = 0.5
@@ -226,24 +221,18 @@ def test_law_b_gives_the_transcriptions_bits_on_either_side_of_the_sparse_share(
     oracle = np.array(transcription_propagate(q.tolist(), CHAPTER))
     propagate(q, CHAPTER)
     assert q.tobytes() == oracle.tobytes()
-    assert moving > 0 and (moving * SPARSE_SHARE <= q.size) == (unknown_share < 0.05)  # both paths taken
+    assert moving > 0
 
 
 @pytest.mark.parametrize("shape", [(76, 128), (300, 257), (2 * _ROWS + 3, _WIDE)])
-def test_propagate_law_b_equals_the_where_formula_with_and_without_scratch(
-    shape: tuple[int, int],
-) -> None:
+def test_propagate_law_b_equals_the_where_formula(shape: tuple[int, int]) -> None:
     rng = np.random.default_rng(7)
-    scratch = Scratch()
     prop = Propagation.for_mission(10.0, 0.3, 20.0)
     for _ in range(3):
         q = _random_map(rng, shape)
         expected = _where_formula(q, prop.p_unit)
-        a, b, c = q.copy(), q.copy(), q.copy()
-        propagate(a, prop)  # the Propagation's own scratch
-        propagate(b, prop, scratch)
-        propagate(c, prop, Scratch())
-        assert a.tobytes() == expected.tobytes() == b.tobytes() == c.tobytes()
+        propagate(q, prop)
+        assert q.tobytes() == expected.tobytes()
 
 
 def test_repeated_steps_equal_repeated_transcription() -> None:

@@ -1,0 +1,233 @@
+/* The map's hot loops in C: see swarm/core/kernels.py, which documents them
+ * and holds the numpy versions they must equal bit for bit.
+ *
+ * Plain IEEE double arithmetic in numpy's order; built with
+ * -ffp-contract=off so no multiply-add is fused. Arrays come through the
+ * buffer protocol (no numpy headers needed to build). */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <stdlib.h>
+#include <string.h>
+
+static int
+get_buffer(PyObject *obj, Py_buffer *view, int writable, char kind, Py_ssize_t itemsize, const char *name)
+{
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, view, flags) != 0)
+        return -1;
+    const char *f = view->format ? view->format : "B";
+    if (*f == '=' || *f == '<' || *f == '@')
+        f++;
+    int ok = view->itemsize == itemsize && (f[0] == kind || (kind == 'n' && (f[0] == 'l' || f[0] == 'q'))) && f[1] == 0;
+    if (!ok) {
+        PyErr_Format(PyExc_TypeError, "%s: expected a C-contiguous array of '%c' items of %zd bytes, got '%s'",
+                     name, kind, itemsize, view->format ? view->format : "B");
+        PyBuffer_Release(view);
+        return -1;
+    }
+    return 0;
+}
+
+/* dst[j] = src[j] == 0.5 over a row; returns how many are. */
+static Py_ssize_t
+mark_half(unsigned char *restrict dst, const double *restrict src, Py_ssize_t nx)
+{
+    unsigned int n = 0;
+    for (Py_ssize_t j = 0; j < nx; j++) {
+        unsigned char e = src[j] == 0.5;
+        dst[j] = e;
+        n += e;
+    }
+    return (Py_ssize_t)n;
+}
+
+/* One row of law B: a cell that is not 0.5 with a 0.5 cell in its cross moves. */
+static void
+law_b_row(double *restrict row, const unsigned char *up, const unsigned char *mid,
+          const unsigned char *down, Py_ssize_t nx, double p)
+{
+    for (Py_ssize_t j = 0; j < nx; j++) {
+        if (!mid[j] && (up[j] | down[j] | mid[j - 1] | mid[j + 1])) {
+            double old = row[j], s = 0.5 - old;
+            if (s < -p) /* np.maximum(s, -p), a NaN kept */
+                s = -p;
+            if (s > p) /* np.minimum(s, p) */
+                s = p;
+            row[j] = old + s; /* eq. 14.5 */
+        }
+    }
+}
+
+/* law_b(q, p): eq. 14.5 in place on the (ny, nx) map q. */
+static PyObject *
+law_b(PyObject *self, PyObject *args)
+{
+    PyObject *qo;
+    double p;
+    Py_buffer q;
+    if (!PyArg_ParseTuple(args, "Od", &qo, &p) || get_buffer(qo, &q, 1, 'd', 8, "q") != 0)
+        return NULL;
+    if (q.ndim != 2) {
+        PyBuffer_Release(&q);
+        return PyErr_Format(PyExc_ValueError, "q: expected 2 dimensions, got %d", q.ndim);
+    }
+    Py_ssize_t ny = q.shape[0], nx = q.shape[1], w = nx + 2;
+    double *v = (double *)q.buf;
+    /* "== 0.5" with a False border, then the count of 0.5 cells of each row (aligned: w is padded) */
+    size_t eq_bytes = ((size_t)(ny + 2) * (size_t)w + 7) / 8 * 8;
+    unsigned char *eq = calloc(eq_bytes + (size_t)(ny + 2) * sizeof(Py_ssize_t), 1);
+    if (eq == NULL) {
+        PyBuffer_Release(&q);
+        return PyErr_NoMemory();
+    }
+    Py_ssize_t *half = (Py_ssize_t *)(eq + eq_bytes); /* 0.5 cells per row, 0 above and below */
+    for (Py_ssize_t i = 0; i < ny; i++)
+        half[i + 1] = mark_half(eq + (i + 1) * w + 1, v + i * nx, nx);
+    for (Py_ssize_t i = 0; i < ny; i++) /* a row moves only if it has a cell that is not 0.5 and a 0.5 cell near */
+        if (half[i + 1] < nx && (half[i] | half[i + 1] | half[i + 2]))
+            law_b_row(v + i * nx, eq + i * w + 1, eq + (i + 1) * w + 1, eq + (i + 2) * w + 1, nx, p);
+    free(eq);
+    PyBuffer_Release(&q);
+    Py_RETURN_NONE;
+}
+
+/* bayes_no_detection(flat, idx, alpha, beta): section 14.3.2 over the
+ * cells idx (intp, negative ones from the end) of the map's buffer; every
+ * value read before any is written. */
+static PyObject *
+bayes_no_detection(PyObject *self, PyObject *args)
+{
+    PyObject *qo, *io;
+    double alpha, beta;
+    Py_buffer q, ix;
+    if (!PyArg_ParseTuple(args, "OOdd", &qo, &io, &alpha, &beta) || get_buffer(qo, &q, 1, 'd', 8, "q") != 0)
+        return NULL;
+    if (get_buffer(io, &ix, 0, 'n', (Py_ssize_t)sizeof(Py_ssize_t), "idx") != 0) {
+        PyBuffer_Release(&q);
+        return NULL;
+    }
+    Py_ssize_t size = q.len / 8, n = ix.len / (Py_ssize_t)sizeof(Py_ssize_t);
+    const Py_ssize_t *idx = (const Py_ssize_t *)ix.buf;
+    double *v = (double *)q.buf, *out = malloc((size_t)(n > 0 ? n : 1) * sizeof(double));
+    PyObject *result = NULL;
+    if (out == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    int chapter = alpha == 1.0 && beta == 0.0; /* 0 / (1 - q) is exactly 0, and 0 / 0 -> 0.5 */
+    double a1 = 1.0 - alpha, b1 = 1.0 - beta;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        Py_ssize_t i = idx[k] < 0 ? idx[k] + size : idx[k];
+        if (i < 0 || i >= size) {
+            PyErr_Format(PyExc_IndexError, "cell %zd is outside the map of %zd cells", idx[k], size);
+            goto done;
+        }
+        double x = v[i];
+        if (chapter) {
+            out[k] = x == 1.0 ? 0.5 : 0.0;
+        } else {
+            double num = a1 * x, den = num + b1 * (1.0 - x);
+            out[k] = den != 0.0 ? num / den : 0.5; /* 0/0: contradiction -> unknown */
+        }
+    }
+    for (Py_ssize_t k = 0; k < n; k++)
+        v[idx[k] < 0 ? idx[k] + size : idx[k]] = out[k];
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    free(out);
+    PyBuffer_Release(&ix);
+    PyBuffer_Release(&q);
+    return result;
+}
+
+/* imprint_exponent(cy, cx, y0, x0, r2, two_s2, v, inside): over the window
+ * of cell centres cy x cx, v = -d2 / two_s2 and inside = d2 <= r2. */
+static PyObject *
+imprint_exponent(PyObject *self, PyObject *args)
+{
+    PyObject *cyo, *cxo, *vo, *ino;
+    double y0, x0, r2, two_s2;
+    Py_buffer cy, cx, v, in;
+    if (!PyArg_ParseTuple(args, "OOddddOO", &cyo, &cxo, &y0, &x0, &r2, &two_s2, &vo, &ino))
+        return NULL;
+    if (get_buffer(cyo, &cy, 0, 'd', 8, "cy") != 0)
+        return NULL;
+    if (get_buffer(cxo, &cx, 0, 'd', 8, "cx") != 0) {
+        PyBuffer_Release(&cy);
+        return NULL;
+    }
+    if (get_buffer(vo, &v, 1, 'd', 8, "v") != 0) {
+        PyBuffer_Release(&cy);
+        PyBuffer_Release(&cx);
+        return NULL;
+    }
+    if (get_buffer(ino, &in, 1, '?', 1, "inside") != 0) {
+        PyBuffer_Release(&cy);
+        PyBuffer_Release(&cx);
+        PyBuffer_Release(&v);
+        return NULL;
+    }
+    Py_ssize_t ny = cy.len / 8, nx = cx.len / 8;
+    PyObject *result = NULL;
+    if (v.len != ny * nx * 8 || in.len != ny * nx) {
+        PyErr_SetString(PyExc_ValueError, "v and inside must hold len(cy) x len(cx) cells");
+    } else {
+        const double *ys = cy.buf, *xs = cx.buf;
+        double *out = v.buf;
+        unsigned char *mask = in.buf;
+        for (Py_ssize_t i = 0; i < ny; i++) {
+            double dy = ys[i] - y0, dy2 = dy * dy;
+            for (Py_ssize_t j = 0; j < nx; j++) {
+                double dx = xs[j] - x0, d2 = dy2 + dx * dx;
+                mask[i * nx + j] = d2 <= r2;
+                out[i * nx + j] = -d2 / two_s2;
+            }
+        }
+        result = Py_None;
+        Py_INCREF(result);
+    }
+    PyBuffer_Release(&cy);
+    PyBuffer_Release(&cx);
+    PyBuffer_Release(&v);
+    PyBuffer_Release(&in);
+    return result;
+}
+
+/* imprint_rescale(g, g_rim): in place, clip(0.5 + 0.5 (g - g_rim) / (1 - g_rim), 0.5, 1). */
+static PyObject *
+imprint_rescale(PyObject *self, PyObject *args)
+{
+    PyObject *go;
+    double g_rim;
+    Py_buffer g;
+    if (!PyArg_ParseTuple(args, "Od", &go, &g_rim) || get_buffer(go, &g, 1, 'd', 8, "g") != 0)
+        return NULL;
+    double *x = g.buf, one_minus = 1.0 - g_rim;
+    for (Py_ssize_t k = 0; k < g.len / 8; k++) {
+        double y = ((x[k] - g_rim) * 0.5) / one_minus + 0.5;
+        if (y < 0.5) /* np.maximum(y, 0.5), a NaN kept */
+            y = 0.5;
+        if (y > 1.0) /* np.minimum(y, 1.0) */
+            y = 1.0;
+        x[k] = y;
+    }
+    PyBuffer_Release(&g);
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef methods[] = {
+    {"law_b", law_b, METH_VARARGS, "law_b(q, p): eq. 14.5 in place"},
+    {"bayes_no_detection", bayes_no_detection, METH_VARARGS, "bayes_no_detection(q, idx, alpha, beta) in place"},
+    {"imprint_exponent", imprint_exponent, METH_VARARGS, "imprint_exponent(cy, cx, y0, x0, r2, two_s2, v, inside)"},
+    {"imprint_rescale", imprint_rescale, METH_VARARGS, "imprint_rescale(g, g_rim) in place"},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_kernels", "The map's hot loops (see kernels.py).", -1, methods};
+
+PyMODINIT_FUNC
+PyInit__kernels(void)
+{
+    return PyModule_Create(&module);
+}

@@ -1,0 +1,83 @@
+"""The map's hot loops: one compiled call each, or numpy giving the same bits.
+
+Theory of operation. A fold step is a handful of small array operations
+(propagation, a Bayes update per record, a track imprint). In numpy each is
+several calls of a microsecond or so of overhead before any work, and the
+late-record replay of ``swarm bench`` spent most of its map time there. So
+each is one call into a small C extension (``_kernels.c``, built by ``pip
+install`` where a C compiler is found; the build is optional). The C does
+plain IEEE double arithmetic, the same operations on the same operands in
+the same order as the numpy below, with no fused multiply-add
+(``-ffp-contract=off``), so it gives the same bits: ``tests/test_kernels.py``
+checks the two against each other and the cell-by-cell transcriptions of
+:mod:`swarm.core.probmap_reference`. ``exp`` stays numpy's in both (numpy's
+SIMD ``exp`` and libm's differ in the last bit), so the imprint is two
+kernels around one ``np.exp``.
+
+Without the extension (no compiler at install), the numpy versions run: the
+same results, slower. ``COMPILED`` says which is in use.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:
+    from swarm.core import _kernels
+except ImportError:  # built without a C compiler: numpy, the same bits
+    _kernels = None
+
+COMPILED = _kernels is not None
+
+
+def _law_b(q: np.ndarray, p: float) -> None:
+    """Law B in place (eq. 14.5): every cell that is not 0.5 with a 0.5 cell
+    in its cross, taken before the step, moves toward 0.5 by at most ``p``."""
+    eq = q == 0.5
+    pad = np.pad(eq, 1)
+    near = pad[:-2, 1:-1] | pad[2:, 1:-1] | pad[1:-1, :-2] | pad[1:-1, 2:]
+    step = np.minimum(np.maximum(np.subtract(0.5, q), -p), p)
+    np.add(q, step, out=q, where=near & ~eq)  # eq. 14.5
+
+
+def _bayes_no_detection(flat: np.ndarray, idx: np.ndarray, alpha: float, beta: float) -> None:
+    """Bayes after seeing nothing over the cells ``idx`` of the map (section
+    14.3.2); every value is read before any is written."""
+    flat = flat.reshape(-1)
+    v = flat[idx]
+    if alpha == 1.0 and beta == 0.0:  # the chapter's sensor: 0 / (1 - q) is exactly 0, and 0 / 0 -> 0.5
+        flat[idx] = np.where(v == 1.0, 0.5, 0.0)
+        return
+    num = (1.0 - alpha) * v
+    den = num + (1.0 - beta) * (1.0 - v)
+    out = np.full_like(v, 0.5)  # 0/0: contradiction -> unknown
+    np.divide(num, den, out=out, where=den != 0.0)
+    flat[idx] = out
+
+
+def _imprint_exponent(cy: np.ndarray, cx: np.ndarray, y0: float, x0: float, r2: float, two_s2: float,
+                      v: np.ndarray, inside: np.ndarray) -> None:
+    """Over the window of cell centres ``cy`` x ``cx`` around (x0, y0):
+    ``v = -d^2 / two_s2`` and ``inside = d^2 <= r2``."""
+    dy, dx = cy - y0, cx - x0
+    d2 = np.add.outer(dy * dy, dx * dx)
+    np.less_equal(d2, r2, out=inside)
+    np.divide(np.negative(d2), two_s2, out=v)
+
+
+def _imprint_rescale(g: np.ndarray, g_rim: float) -> None:
+    """In place: clip(0.5 + 0.5 (g - g_rim) / (1 - g_rim), 0.5, 1)."""
+    g -= g_rim
+    g *= 0.5
+    g /= 1.0 - g_rim
+    g += 0.5
+    np.maximum(g, 0.5, out=g)
+    np.minimum(g, 1.0, out=g)
+
+
+NUMPY = {"law_b": _law_b, "bayes_no_detection": _bayes_no_detection,
+         "imprint_exponent": _imprint_exponent, "imprint_rescale": _imprint_rescale}  # for the tests
+law_b = _kernels.law_b if _kernels else _law_b
+bayes_no_detection = _kernels.bayes_no_detection if _kernels else _bayes_no_detection
+imprint_exponent = _kernels.imprint_exponent if _kernels else _imprint_exponent
+imprint_rescale = _kernels.imprint_rescale if _kernels else _imprint_rescale

@@ -1,0 +1,113 @@
+"""The compiled kernels and their numpy versions give the same bits as the
+numpy written out here, on random inputs and on the edge cases; the
+extension is built on this kind of machine (C compiler present)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from swarm.core import kernels
+from swarm.core.grid import Grid
+from swarm.core.probmap import G_RIM, imprint_values
+
+IMPLS = {"compiled": kernels._kernels, "numpy": type("N", (), {k: staticmethod(f) for k, f in kernels.NUMPY.items()})}
+
+
+def test_the_compiled_kernels_are_built_and_in_use() -> None:
+    assert kernels.COMPILED and kernels.law_b is kernels._kernels.law_b
+
+
+def _numpy_law_b(q: np.ndarray, p: float) -> np.ndarray:
+    eq = q == 0.5
+    near = np.pad(eq, 1)
+    d = near[:-2, 1:-1] | near[2:, 1:-1] | near[1:-1, :-2] | near[1:-1, 2:]
+    step = np.minimum(np.maximum(0.5 - q, -p), p)
+    return np.where(d & ~eq, q + step, q)
+
+
+@pytest.mark.parametrize("impl", IMPLS)
+@pytest.mark.parametrize("shape", [(1, 1), (1, 9), (9, 1), (76, 128), (131, 515)])
+@pytest.mark.parametrize("unknown_share", [0.0, 0.01, 0.3, 1.0])
+def test_law_b_kernel_equals_numpy(impl: str, shape: tuple[int, int], unknown_share: float) -> None:
+    rng = np.random.default_rng([shape[0], shape[1], int(unknown_share * 100)])
+    q = rng.random(shape)
+    q[rng.random(shape) < unknown_share] = 0.5
+    q[rng.random(shape) < 0.01] = np.nan  # kept as numpy keeps it
+    for _ in range(3):
+        expected = _numpy_law_b(q, 0.075)
+        IMPLS[impl].law_b(q, 0.075)
+        assert q.tobytes() == expected.tobytes()
+
+
+def _numpy_bayes(q: np.ndarray, idx: np.ndarray, alpha: float, beta: float) -> np.ndarray:
+    flat = q.copy().reshape(-1)
+    v = flat[idx]
+    if alpha == 1.0 and beta == 0.0:
+        flat[idx] = np.where(v == 1.0, 0.5, 0.0)
+    else:
+        num = (1.0 - alpha) * v
+        den = num + (1.0 - beta) * (1.0 - v)
+        out = np.full_like(v, 0.5)
+        np.divide(num, den, out=out, where=den != 0.0)
+        flat[idx] = out
+    return flat.reshape(q.shape)
+
+
+@pytest.mark.parametrize("impl", IMPLS)
+@pytest.mark.parametrize("alpha, beta", [(1.0, 0.0), (0.9, 0.05), (1.0, 1.0), (0.3, 0.7)])
+def test_bayes_kernel_equals_numpy_with_repeats_and_negative_indices(impl: str, alpha: float, beta: float) -> None:
+    rng = np.random.default_rng(3)
+    q = rng.random((20, 30))
+    q[rng.random(q.shape) < 0.1] = 1.0
+    q[rng.random(q.shape) < 0.1] = 0.0
+    idx = rng.integers(-q.size, q.size, 400)  # repeats and negative indices, as numpy takes them
+    expected = _numpy_bayes(q, idx, alpha, beta)
+    IMPLS[impl].bayes_no_detection(q, idx, alpha, beta)
+    assert q.tobytes() == expected.tobytes()
+
+
+@pytest.mark.parametrize("impl", IMPLS)
+def test_bayes_kernel_refuses_a_cell_outside_the_map_and_writes_nothing(impl: str) -> None:
+    q = np.full((4, 4), 0.3)
+    for idx in ([1, 16], [-17]):
+        with pytest.raises(IndexError):
+            IMPLS[impl].bayes_no_detection(q, np.array(idx, dtype=np.intp), 0.9, 0.1)
+    assert np.all(q == 0.3)
+
+
+def test_the_compiled_kernels_refuse_wrong_arrays_by_name() -> None:
+    with pytest.raises(TypeError, match="q: expected"):
+        kernels._kernels.law_b(np.zeros((3, 3), dtype=np.float32), 0.1)
+    with pytest.raises(TypeError, match="idx: expected"):
+        kernels._kernels.bayes_no_detection(np.zeros((3, 3)), np.zeros(2, dtype=np.int32), 0.9, 0.1)
+    with pytest.raises((TypeError, BufferError, ValueError)):
+        kernels._kernels.law_b(np.zeros((3, 4))[:, ::2], 0.1)  # not contiguous
+    with pytest.raises(ValueError, match="2 dimensions"):
+        kernels._kernels.law_b(np.zeros(9), 0.1)
+
+
+def _numpy_imprint(grid: Grid, cx: float, cy: float, sigma_m: float) -> tuple[np.ndarray, np.ndarray]:
+    radius = 3.0 * sigma_m
+    sy, sx = grid.window((cx, cy), radius)
+    dx = grid.centres_x[sx] - cx
+    dy = grid.centres_y[sy] - cy
+    d2 = np.add.outer(dy * dy, dx * dx)
+    v = np.exp(-d2 / (2.0 * sigma_m * sigma_m))
+    v = np.minimum(np.maximum((v - G_RIM) * 0.5 / (1.0 - G_RIM) + 0.5, 0.5), 1.0)
+    return v, d2 <= radius * radius
+
+
+@pytest.mark.parametrize("impl", IMPLS)
+def test_imprint_kernels_equal_numpy(impl: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    for name in ("imprint_exponent", "imprint_rescale"):
+        monkeypatch.setattr(kernels, name, getattr(IMPLS[impl], name))
+    grid = Grid((2560.0, 1520.0), 20.0)
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        cx, cy = rng.uniform(-100.0, 2700.0), rng.uniform(-100.0, 1600.0)  # some windows clipped or empty
+        sigma_m = float(rng.choice([0.5, 5.0, rng.uniform(1.0, 80.0)]))
+        _, _, v, inside = imprint_values(grid, (cx, cy), sigma_m)
+        ev, einside = _numpy_imprint(grid, cx, cy, sigma_m)
+        assert v.tobytes() == ev.tobytes() and inside.tobytes() == einside.tobytes()
+        assert v.shape == ev.shape and not v.flags.writeable
