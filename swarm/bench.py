@@ -18,6 +18,10 @@ noisy. Keys (later work adds its own):
 - ``zenoh_vs_inproc_wall_ratio``: the default mission's wall time in
   lockstep over Zenoh (world and agents as processes, swarm start-up
   excluded) over the in-process driver's, measured back to back;
+- ``zenoh_floor_s``: the same lockstep's messages alone, with no work
+  (:mod:`swarm.runtime.floor`), for as many steps and UAVs;
+  ``zenoh_floor_vs_inproc_wall_ratio`` over the in-process mission: the
+  least ``zenoh_vs_inproc_wall_ratio`` any work on the processes could reach;
 - ``startup_s``: from the launcher's start to the world's first step;
 - ``radio_latency_p50_ms`` / ``radio_latency_p99_ms``: radio bundle latency
   (sender's publish to the receiver's event loop) from the agents' own
@@ -137,6 +141,7 @@ def bench_zenoh(sc: scn.Scenario, inproc_wall_s: float) -> dict[str, Any]:
     import tempfile
     from pathlib import Path
 
+    from swarm.runtime import floor
     from swarm.runtime.launcher import open_swarm
 
     async def one(scenario: scn.Scenario, mode: str, out: Path) -> dict[str, Any]:
@@ -147,9 +152,12 @@ def bench_zenoh(sc: scn.Scenario, inproc_wall_s: float) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         lock = asyncio.run(one(sc, "lockstep", Path(tmp) / "lockstep"))
         real = asyncio.run(one(scn.load(None, ["mission.duration_s=15"]), "realtime", Path(tmp) / "realtime"))
+    floor_s = asyncio.run(floor.measure(sorted(u.id for u in sc.uavs), lock["steps"]))
     return {
         "zenoh_lockstep_wall_s": lock["wall_time_s"],
         "zenoh_vs_inproc_wall_ratio": lock["wall_time_s"] / inproc_wall_s,
+        "zenoh_floor_s": floor_s,
+        "zenoh_floor_vs_inproc_wall_ratio": floor_s / inproc_wall_s,
         "startup_s": lock["runtime"]["startup_s"],
         "radio_latency_p50_ms": real["runtime"]["radio_latency_p50_ms"],
         "radio_latency_p99_ms": real["runtime"]["radio_latency_p99_ms"],

@@ -8,6 +8,7 @@
 #include <Python.h>
 #include <stdlib.h>
 #include <string.h>
+#include <math.h>
 
 static int
 get_buffer(PyObject *obj, Py_buffer *view, int writable, char kind, Py_ssize_t itemsize, const char *name)
@@ -216,11 +217,152 @@ imprint_rescale(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+
+/* --- the Kalman filter's predict and update (swarm/core/kalman.py) ------- */
+
+/* C (n x m) = A (n x k) B (k x m), B read transposed if bt (B given m x k):
+ * each entry a0 b0 + a1 b1 + ... summed left to right, from the first product. */
+static void
+mm(const double *A, const double *B, double *C, int n, int k, int m, int bt)
+{
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < m; j++) {
+            double s = A[i * k] * (bt ? B[j * k] : B[j]);
+            for (int t = 1; t < k; t++)
+                s += A[i * k + t] * (bt ? B[j * k + t] : B[t * m + j]);
+            C[i * m + j] = s;
+        }
+}
+
+#define KF_MAX 8
+
+static int
+get_doubles(PyObject *o, Py_buffer *b, Py_ssize_t n, const char *name, int writable)
+{
+    if (get_buffer(o, b, writable, 'd', 8, name) != 0)
+        return -1;
+    if (b->len != n * 8) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd numbers, got %zd", name, n, b->len / 8);
+        PyBuffer_Release(b);
+        return -1;
+    }
+    return 0;
+}
+
+static void
+release_all(Py_buffer *b, int n)
+{
+    for (int i = 0; i < n; i++)
+        PyBuffer_Release(&b[i]);
+}
+
+/* kf_predict(F, Q, x, P, x_out, P_out): x- = F x+, P- = (F P+) F' + Q. */
+static PyObject *
+kf_predict(PyObject *self, PyObject *args)
+{
+    PyObject *o[6];
+    Py_buffer b[6];
+    const char *names[6] = {"F", "Q", "x", "P", "x_out", "P_out"};
+    if (!PyArg_ParseTuple(args, "OOOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5]))
+        return NULL;
+    Py_ssize_t n = 0;
+    for (int i = 0; i < 6; i++) {
+        if (i == 0) {
+            if (get_buffer(o[0], &b[0], 0, 'd', 8, "F") != 0)
+                return NULL;
+            for (n = 0; n * n * 8 < b[0].len; n++)
+                ;
+            if (n * n * 8 != b[0].len || n > KF_MAX) {
+                PyBuffer_Release(&b[0]);
+                return PyErr_Format(PyExc_ValueError, "F: expected a square matrix of at most %d x %d", KF_MAX, KF_MAX);
+            }
+            continue;
+        }
+        if (get_doubles(o[i], &b[i], (i == 2 || i == 4) ? n : n * n, names[i], i >= 4) != 0) {
+            release_all(b, i);
+            return NULL;
+        }
+    }
+    const double *F = b[0].buf, *Q = b[1].buf, *x = b[2].buf, *P = b[3].buf;
+    double *xo = b[4].buf, *Po = b[5].buf, FP[KF_MAX * KF_MAX];
+    int k = (int)n;
+    mm(F, x, xo, k, k, 1, 0);  /* x- = A x+ */
+    mm(F, P, FP, k, k, k, 0);
+    mm(FP, F, Po, k, k, k, 1); /* P- = A P+ A' + Q */
+    for (int i = 0; i < k * k; i++)
+        Po[i] += Q[i];
+    release_all(b, 6);
+    Py_RETURN_NONE;
+}
+
+/* kf_update(H, R, x, P, z, x_out, P_out) -> bool, for m = 2 measurements:
+ * y = z - H x, S = (H P) H' + R, K = (P H') S^-1, x+ = x + K y,
+ * P+ = ((I - K H) P) (I - K H)' + (K R) K' (Joseph form). False, with
+ * nothing written, when S is singular (det S = 0 or not finite). */
+static PyObject *
+kf_update(PyObject *self, PyObject *args)
+{
+    PyObject *o[7];
+    Py_buffer b[7];
+    const char *names[7] = {"H", "R", "x", "P", "z", "x_out", "P_out"};
+    if (!PyArg_ParseTuple(args, "OOOOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6]))
+        return NULL;
+    if (get_buffer(o[0], &b[0], 0, 'd', 8, "H") != 0)
+        return NULL;
+    Py_ssize_t n = b[0].len / 16;
+    if (b[0].len != n * 16 || n > KF_MAX) {
+        PyBuffer_Release(&b[0]);
+        return PyErr_Format(PyExc_ValueError, "H: expected a 2 x n matrix, n at most %d", KF_MAX);
+    }
+    Py_ssize_t sizes[7] = {2 * n, 4, n, n * n, 2, n, n * n};
+    for (int i = 1; i < 7; i++)
+        if (get_doubles(o[i], &b[i], sizes[i], names[i], i >= 5) != 0) {
+            release_all(b, i);
+            return NULL;
+        }
+    const double *H = b[0].buf, *R = b[1].buf, *x = b[2].buf, *P = b[3].buf, *z = b[4].buf;
+    double *xo = b[5].buf, *Po = b[6].buf;
+    double Hx[2], HP[2 * KF_MAX], S[4], Si[4], PHt[2 * KF_MAX], K[2 * KF_MAX], y[2], Ky[KF_MAX];
+    double IKH[KF_MAX * KF_MAX], T[KF_MAX * KF_MAX], KR[2 * KF_MAX], KRK[KF_MAX * KF_MAX];
+    int k = (int)n;
+    mm(H, x, Hx, 2, k, 1, 0);
+    y[0] = z[0] - Hx[0]; /* the innovation z - H x */
+    y[1] = z[1] - Hx[1];
+    mm(H, P, HP, 2, k, k, 0);
+    mm(HP, H, S, 2, k, 2, 1);
+    for (int i = 0; i < 4; i++)
+        S[i] += R[i]; /* S = H P H' + R */
+    double det = S[0] * S[3] - S[1] * S[2];
+    if (!(det != 0.0 && isfinite(det))) {
+        release_all(b, 7);
+        Py_RETURN_FALSE;
+    }
+    Si[0] = S[3] / det, Si[1] = -S[1] / det, Si[2] = -S[2] / det, Si[3] = S[0] / det;
+    mm(P, H, PHt, k, k, 2, 1);
+    mm(PHt, Si, K, k, 2, 2, 0); /* K = P H' S^-1 */
+    mm(K, y, Ky, k, 2, 1, 0);
+    for (int i = 0; i < k; i++)
+        xo[i] = x[i] + Ky[i]; /* x+ = x- + K y */
+    mm(K, H, IKH, k, 2, k, 0);
+    for (int i = 0; i < k * k; i++)
+        IKH[i] = (i % (k + 1) == 0 ? 1.0 : 0.0) - IKH[i];
+    mm(IKH, P, T, k, k, k, 0);
+    mm(T, IKH, Po, k, k, k, 1);
+    mm(K, R, KR, k, 2, 2, 0);
+    mm(KR, K, KRK, k, 2, k, 1);
+    for (int i = 0; i < k * k; i++)
+        Po[i] += KRK[i]; /* P+ = (I - K H) P- (I - K H)' + K R K' */
+    release_all(b, 7);
+    Py_RETURN_TRUE;
+}
+
 static PyMethodDef methods[] = {
     {"law_b", law_b, METH_VARARGS, "law_b(q, p): eq. 14.5 in place"},
     {"bayes_no_detection", bayes_no_detection, METH_VARARGS, "bayes_no_detection(q, idx, alpha, beta) in place"},
     {"imprint_exponent", imprint_exponent, METH_VARARGS, "imprint_exponent(cy, cx, y0, x0, r2, two_s2, v, inside)"},
     {"imprint_rescale", imprint_rescale, METH_VARARGS, "imprint_rescale(g, g_rim) in place"},
+    {"kf_predict", kf_predict, METH_VARARGS, "kf_predict(F, Q, x, P, x_out, P_out)"},
+    {"kf_update", kf_update, METH_VARARGS, "kf_update(H, R, x, P, z, x_out, P_out) -> bool"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -13,9 +13,9 @@ Theory of operation (PAPER.md section 4, the chapter's §14.3.2):
   spectral density ``q`` (m^2/s^3), per axis ``q [[Ts^3/3, Ts^2/2], [Ts^2/2, Ts]]``;
   ``R = sigma_m^2 I``. The filter maths is filterpy's ``predict`` / ``update``
   (its update writes P+ in the Joseph form, algebraically equal to
-  ``(I - L C) P-`` for the optimal gain and numerically symmetric),
-  replayed operation for operation and memoised on its inputs' bits
-  (:mod:`swarm.core.kfmemo`).
+  ``(I - L C) P-`` for the optimal gain and numerically symmetric), in one
+  compiled call each, with an arithmetic order of our own that gives the
+  same bits on every machine (:mod:`swarm.core.kalman`).
 * Detections carry no identity. A batch is associated to the tracks by global
   nearest neighbour on the Mahalanobis distance ``d^2 = y' S^-1 y`` (innovation
   ``y = z - C x-``, ``S = C P- C' + R``), gated by ``d^2 <= gate_chi2`` and
@@ -47,7 +47,7 @@ from operator import attrgetter
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from swarm.core.kfmemo import KalmanMemo, frozen
+from swarm.core.kalman import Kalman, frozen
 
 
 @dataclass(frozen=True)
@@ -207,7 +207,7 @@ class Tracker:
         self._r = params.meas_sigma_m**2  # R's diagonal
         # a new track's P: diag(sigma_m^2, sigma_m^2, v0^2, v0^2), read-only, shared by births
         self._P0 = frozen(np.diag([params.meas_sigma_m**2] * 2 + [params.init_speed_sigma_mps**2] * 2))
-        self.kf = KalmanMemo(self.A, self.Q, self.R, self.C)  # filterpy's predict and update
+        self.kf = Kalman(self.A, self.Q, self.R, self.C)  # filterpy's predict and update, compiled
 
     # -- prediction and deletion -------------------------------------------
 

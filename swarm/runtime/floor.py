@@ -1,0 +1,139 @@
+"""The messaging floor of the lockstep over Zenoh: its message pattern with
+no work, for ``swarm bench`` (``zenoh_floor_s``).
+
+The launcher's router, a world process and one process per UAV, each a
+fresh interpreter on the project's own :class:`~swarm.zenoh_bus.ZenohBus`,
+exchange what the lockstep exchanges each step and nothing else: the world
+puts each agent's observation and waits for every agent's command; an agent,
+on its observation of step k, once it holds every peer's radio bundle of
+k - 1 (as the lockstep agent waits), puts its command, then its bundle.
+Payloads have the sizes of the default mission's (observation 200 B,
+command 64 B, bundle 128 B). The world times its steps alone (start-up
+excluded, as in ``zenoh_vs_inproc_wall_ratio``) and prints the seconds.
+
+So ``zenoh_floor_s`` over the in-process mission's wall time is the least
+``zenoh_vs_inproc_wall_ratio`` that any work on the agents and the world
+could reach on this machine, with these processes on this bus.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import struct
+import sys
+import time
+
+from swarm.bus import Overflow
+from swarm.zenoh_bus import ZenohBus, make_config
+
+OBS_B, CMD_B, RADIO_B = 200, 64, 128
+START_TIMEOUT_S = 60.0
+
+
+def _payload(step: int, size: int) -> bytes:
+    return struct.pack("<i", step) + bytes(size - 4)
+
+
+def _step_of(payload: bytes) -> int:
+    return int(struct.unpack_from("<i", payload)[0])
+
+
+async def _agent(bus: ZenohBus, run: str, uav: str, uavs: list[str], steps: int) -> None:
+    notify = asyncio.Event()
+    obs = bus.subscribe(f"floor/{run}/obs/{uav}", 64, Overflow.DROP_NEWEST, notify)
+    radio = bus.subscribe(f"floor/{run}/radio/*", 1 << 16, Overflow.DROP_NEWEST, notify)
+    bus.declare_token(f"floor/{run}/alive/{uav}")
+    heard = {u: -1 for u in uavs if u != uav}  # the newest bundle of each peer
+    step = -1
+    while step < steps - 1:
+        step = _step_of((await obs.get(START_TIMEOUT_S)).payload)
+        while True:  # as the lockstep agent: step k once every peer's bundle of k - 1 is in
+            for s in radio.drain():
+                peer = s.key.rsplit("/", 1)[1]
+                if peer in heard:
+                    heard[peer] = max(heard[peer], _step_of(s.payload))
+            if all(h >= step - 1 for h in heard.values()):
+                break
+            notify.clear()
+            await asyncio.wait_for(notify.wait(), START_TIMEOUT_S)
+        bus.put(f"floor/{run}/cmd/{uav}", _payload(step, CMD_B))
+        bus.put(f"floor/{run}/radio/{uav}", _payload(step, RADIO_B))
+
+
+async def _world(bus: ZenohBus, run: str, uavs: list[str], steps: int) -> float:
+    notify = asyncio.Event()
+    alive = bus.watch_alive(f"floor/{run}/alive/*", notify)
+    cmds = bus.subscribe(f"floor/{run}/cmd/*", 4096, Overflow.DROP_NEWEST)
+    here: set[str] = set()
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while len(here) < len(uavs):
+        here |= {s.key.rsplit("/", 1)[1] for s in alive.drain() if s.alive}
+        if len(here) < len(uavs):
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"floor: {sorted(set(uavs) - here)} did not come alive")
+            notify.clear()
+            await asyncio.wait_for(notify.wait(), START_TIMEOUT_S)
+    t0 = time.perf_counter()
+    for k in range(steps):
+        for uav in uavs:
+            bus.put(f"floor/{run}/obs/{uav}", _payload(k, OBS_B))
+        got: set[str] = set()
+        while len(got) < len(uavs):
+            s = await cmds.get(START_TIMEOUT_S)
+            if _step_of(s.payload) == k:
+                got.add(s.key.rsplit("/", 1)[1])
+    return time.perf_counter() - t0
+
+
+async def _child(args: argparse.Namespace) -> None:
+    bus = await ZenohBus.open_async(make_config("client", [args.connect], connect_timeout_ms=10_000))
+    try:
+        if args.role == "world":
+            print(json.dumps({"floor_s": await _world(bus, args.run, args.uavs.split(","), args.steps)}))
+        else:
+            await _agent(bus, args.run, args.id, args.uavs.split(","), args.steps)
+    finally:
+        await bus.aclose()
+
+
+async def measure(uavs: list[str], steps: int) -> float:
+    """The floor's wall time (s) for ``steps`` steps of ``uavs``: a router in
+    this process, the world and the agents as fresh interpreters."""
+    from swarm.runtime.launcher import free_port, reap
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = ZenohBus.open(make_config("router", listen=[endpoint]))
+    run = f"f{time.time_ns()}"
+    common = ["--connect", endpoint, "--run", run, "--steps", str(steps), "--uavs", ",".join(uavs)]
+    procs: dict[str, asyncio.subprocess.Process] = {}
+    try:
+        roles = [(u, ["agent", "--id", u]) for u in uavs] + [("world", ["world"])]
+        for name, extra in roles:
+            procs[name] = await asyncio.create_subprocess_exec(
+                sys.executable, "-m", "swarm.runtime.floor", *extra, *common,
+                stdin=asyncio.subprocess.DEVNULL, stdout=asyncio.subprocess.PIPE, start_new_session=True,
+            )
+        out, _ = await asyncio.wait_for(procs["world"].communicate(), 600)
+        if procs["world"].returncode != 0:
+            raise RuntimeError(f"the floor's world exited with status {procs['world'].returncode}")
+        return float(json.loads(out.decode().strip().splitlines()[-1])["floor_s"])
+    finally:
+        await reap(procs, 5.0)
+        await router.aclose()
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(prog="python -m swarm.runtime.floor")
+    p.add_argument("role", choices=["world", "agent"])
+    p.add_argument("--connect", required=True)
+    p.add_argument("--run", required=True)
+    p.add_argument("--steps", type=int, required=True)
+    p.add_argument("--id", default="")
+    p.add_argument("--uavs", default="")
+    asyncio.run(_child(p.parse_args()))
+
+
+if __name__ == "__main__":
+    main()
