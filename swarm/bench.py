@@ -34,7 +34,7 @@ noisy. Keys (later work adds its own):
 - ``replay_late_record_ms``: the ``replay`` strategy folding in a record 60
   steps late (the step that takes it, rollback and replay included) on the
   chapter's grid, each UAV with its own model as in its own process; the
-  median of 5 set-ups;
+  median of 9 set-ups (a burst of load on this shared machine moves a median of 5);
 - ``replay_bytes_per_uav_step_median`` / ``consensus_bytes_per_uav_step_median``:
   radio bytes per UAV per step on the default mission with 30 % loss;
 - ``sweep_missions_per_minute``, ``sweep_startup_s``, ``sweep_1000_missions_min``:
@@ -217,7 +217,7 @@ def _late_record_ms(sc: scn.Scenario) -> float:
     return elapsed_ms
 
 
-def bench_fusion(sc: scn.Scenario, repeats: int = 5) -> dict[str, float]:
+def bench_fusion(sc: scn.Scenario, repeats: int = 9) -> dict[str, float]:
     from swarm.lockstep import run_inproc
 
     out = {"replay_late_record_ms": statistics.median(_late_record_ms(sc) for _ in range(repeats))}

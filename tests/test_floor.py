@@ -6,6 +6,8 @@ from __future__ import annotations
 import asyncio
 import os
 
+import pytest
+
 from swarm.runtime import floor
 
 
@@ -22,9 +24,10 @@ def _children() -> set[int]:
     return found
 
 
-def test_the_floor_steps_every_uav_and_leaves_no_process() -> None:
+@pytest.mark.parametrize("zenoh_mode", ["client", "peer"])
+def test_the_floor_steps_every_uav_and_leaves_no_process(zenoh_mode: str) -> None:
     before = _children()
-    seconds = asyncio.run(floor.measure(["uav-1", "uav-2", "uav-3"], 60))
+    seconds = asyncio.run(floor.measure(["uav-1", "uav-2", "uav-3"], 60, zenoh_mode))
     assert 0.0 < seconds < 60.0
     assert _children() <= before
 

@@ -1,8 +1,9 @@
 """The messaging floor of the lockstep over Zenoh: its message pattern with
 no work, for ``swarm bench`` (``zenoh_floor_s``).
 
-The launcher's router, a world process and one process per UAV, each a
-fresh interpreter on the project's own :class:`~swarm.zenoh_bus.ZenohBus`,
+A world process and one process per UAV, each a fresh interpreter on the
+project's own :class:`~swarm.zenoh_bus.ZenohBus`, laid out as ``swarm run``
+lays them out (the world is the run's Zenoh router, the agents its clients),
 exchange what the lockstep exchanges each step and nothing else: the world
 puts each agent's observation and waits for every agent's command; an agent,
 on its observation of step k, once it holds every peer's radio bundle of
@@ -88,7 +89,12 @@ async def _world(bus: ZenohBus, run: str, uavs: list[str], steps: int) -> float:
 
 
 async def _child(args: argparse.Namespace) -> None:
-    bus = await ZenohBus.open_async(make_config("client", [args.connect], connect_timeout_ms=10_000))
+    if args.role == "world":
+        conf = make_config("router", listen=[args.connect])
+    else:
+        listen = ["tcp/127.0.0.1:0"] if args.zenoh_mode == "peer" else []
+        conf = make_config(args.zenoh_mode, [args.connect], listen, connect_timeout_ms=10_000)
+    bus = await ZenohBus.open_async(conf)
     try:
         if args.role == "world":
             print(json.dumps({"floor_s": await _world(bus, args.run, args.uavs.split(","), args.steps)}))
@@ -98,18 +104,19 @@ async def _child(args: argparse.Namespace) -> None:
         await bus.aclose()
 
 
-async def measure(uavs: list[str], steps: int) -> float:
-    """The floor's wall time (s) for ``steps`` steps of ``uavs``: a router in
-    this process, the world and the agents as fresh interpreters."""
+async def measure(uavs: list[str], steps: int, zenoh_mode: str = "client") -> float:
+    """The floor's wall time (s) for ``steps`` steps of ``uavs``: the world
+    and the agents as fresh interpreters, the world the router, the agents
+    its clients (as ``swarm run`` starts them) or peers (their bundles then
+    go to each other directly, the world only introducing them)."""
     from swarm.runtime.launcher import free_port, reap
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    router = ZenohBus.open(make_config("router", listen=[endpoint]))
     run = f"f{time.time_ns()}"
-    common = ["--connect", endpoint, "--run", run, "--steps", str(steps), "--uavs", ",".join(uavs)]
+    common = ["--connect", endpoint, "--run", run, "--steps", str(steps), "--uavs", ",".join(uavs), "--zenoh-mode", zenoh_mode]
     procs: dict[str, asyncio.subprocess.Process] = {}
     try:
-        roles = [(u, ["agent", "--id", u]) for u in uavs] + [("world", ["world"])]
+        roles = [("world", ["world"])] + [(u, ["agent", "--id", u]) for u in uavs]
         for name, extra in roles:
             procs[name] = await asyncio.create_subprocess_exec(
                 sys.executable, "-m", "swarm.runtime.floor", *extra, *common,
@@ -121,17 +128,17 @@ async def measure(uavs: list[str], steps: int) -> float:
         return float(json.loads(out.decode().strip().splitlines()[-1])["floor_s"])
     finally:
         await reap(procs, 5.0)
-        await router.aclose()
 
 
 def main() -> None:
     p = argparse.ArgumentParser(prog="python -m swarm.runtime.floor")
     p.add_argument("role", choices=["world", "agent"])
-    p.add_argument("--connect", required=True)
+    p.add_argument("--connect", required=True, help="the world's endpoint (the world listens on it)")
     p.add_argument("--run", required=True)
     p.add_argument("--steps", type=int, required=True)
     p.add_argument("--id", default="")
     p.add_argument("--uavs", default="")
+    p.add_argument("--zenoh-mode", choices=["client", "peer"], default="client")
     asyncio.run(_child(p.parse_args()))
 
 
