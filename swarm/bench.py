@@ -191,7 +191,7 @@ def _late_record_ms(sc: scn.Scenario) -> float:
 
     ids = [u.id for u in sc.uavs]
     # each its own model, as in its own process: the model's memos (footprints,
-    # imprints, Kalman steps) are not shared between them
+    # imprints) are not shared between them
     me = Replay(BeliefModel.from_scenario(sc), ids[0], ids)
     peer = Replay(BeliefModel.from_scenario(sc), ids[1], ids)
     rng = rng_for(sc.seed, "bench", "replay")

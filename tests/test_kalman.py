@@ -1,4 +1,4 @@
-"""The compiled Kalman steps: filterpy's equations to about 1e-15, the same
+"""The compiled Kalman steps: filterpy's equations to 1e-12 or better, the same
 bits as their numpy version (and so on every machine), filterpy's own path
 for a singular S, and bad shapes refused by name."""
 
@@ -22,13 +22,14 @@ def _state(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     return rng.normal(0.0, 100.0, size=4), m @ m.T + np.eye(4) * rng.uniform(0.01, 100.0)
 
 
-@pytest.fixture(params=["compiled", "numpy"])
+COMPILED = pytest.mark.skipif(kalman._kernels_predict is None, reason="the compiled kernels are not built (no C compiler)")
+
+
+@pytest.fixture(params=[pytest.param("compiled", marks=COMPILED), "numpy"])
 def kf(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> Kalman:
     if request.param == "numpy":
         monkeypatch.setattr(kalman, "_c_predict", kalman._predict)
         monkeypatch.setattr(kalman, "_c_update", kalman._update)
-    else:
-        assert kalman._c_predict is not kalman._predict  # the extension is built here
     return Kalman(A, Q, R, H)
 
 
@@ -46,6 +47,7 @@ def test_the_steps_agree_with_filterpy(kf: Kalman) -> None:
     assert worst < 1e-12
 
 
+@COMPILED
 def test_compiled_and_numpy_steps_give_the_same_bits() -> None:
     rng = rng_for(4, "test", "kalman")
     F8 = np.eye(8) + np.diag(np.full(7, 0.3), 1)  # another size too
@@ -74,6 +76,10 @@ def test_a_singular_innovation_covariance_takes_filterpys_own_path(kf: Kalman) -
 def test_bad_shapes_are_refused_by_name() -> None:
     with pytest.raises(ValueError, match="H 2 x n"):
         Kalman(A, Q, R, np.eye(3, 4))
+
+
+@COMPILED
+def test_the_compiled_steps_refuse_bad_arrays_by_name() -> None:
     with pytest.raises(ValueError, match="x: expected 4 numbers"):
         kalman._kernels_predict(A, Q, np.zeros(3), np.eye(4), np.empty(4), np.empty((4, 4)))
     with pytest.raises(TypeError, match="P_out: expected"):

@@ -4,6 +4,8 @@ extension is built on this kind of machine (C compiler present)."""
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pytest
 
@@ -11,9 +13,12 @@ from swarm.core import kernels
 from swarm.core.grid import Grid
 from swarm.core.probmap import G_RIM, imprint_values
 
-IMPLS = {"compiled": kernels._kernels, "numpy": type("N", (), {k: staticmethod(f) for k, f in kernels.NUMPY.items()})}
+NUMPY_IMPL = type("NumpyKernels", (), {k: staticmethod(f) for k, f in kernels.NUMPY.items()})
+IMPLS = {"numpy": NUMPY_IMPL} | ({"compiled": kernels._kernels} if kernels.COMPILED else {})
+HAS_CC = any(shutil.which(cc) for cc in ("cc", "gcc", "clang"))
 
 
+@pytest.mark.skipif(not HAS_CC, reason="no C compiler here: the install falls back to the numpy kernels")
 def test_the_compiled_kernels_are_built_and_in_use() -> None:
     assert kernels.COMPILED and kernels.law_b is kernels._kernels.law_b
 
@@ -76,6 +81,7 @@ def test_bayes_kernel_refuses_a_cell_outside_the_map_and_writes_nothing(impl: st
     assert np.all(q == 0.3)
 
 
+@pytest.mark.skipif(not kernels.COMPILED, reason="the compiled kernels are not built (no C compiler)")
 def test_the_compiled_kernels_refuse_wrong_arrays_by_name() -> None:
     with pytest.raises(TypeError, match="q: expected"):
         kernels._kernels.law_b(np.zeros((3, 3), dtype=np.float32), 0.1)
@@ -111,3 +117,27 @@ def test_imprint_kernels_equal_numpy(impl: str, monkeypatch: pytest.MonkeyPatch)
         ev, einside = _numpy_imprint(grid, cx, cy, sigma_m)
         assert v.tobytes() == ev.tobytes() and inside.tobytes() == einside.tobytes()
         assert v.shape == ev.shape and not v.flags.writeable
+
+
+@pytest.mark.skipif(not kernels.COMPILED, reason="the compiled kernels are not built (no C compiler)")
+def test_a_mission_on_the_numpy_kernels_gives_the_compiled_ones_bits(monkeypatch: pytest.MonkeyPatch) -> None:
+    from swarm import scenario as scn
+    from swarm.core import kalman
+    from swarm.lockstep import run_inproc
+
+    sc = scn.load(None, ["network.loss=0.3"])  # the whole default mission: it tracks from step ~400
+
+    def rows_and_summary() -> tuple[list[dict], dict]:
+        r = run_inproc(sc)
+        s = r.summary()
+        s.pop("wall_time_s")
+        return r.recorder.rows, s
+
+    compiled = rows_and_summary()
+    for name, f in kernels.NUMPY.items():
+        monkeypatch.setattr(kernels, name, f)
+    monkeypatch.setattr(kalman, "_c_predict", kalman._predict)
+    monkeypatch.setattr(kalman, "_c_update", kalman._update)
+    on_numpy = rows_and_summary()
+    assert on_numpy == compiled and len(compiled[0]) == 1000
+    assert compiled[1]["metrics"]["tracked_fraction_mean"] > 0  # the tracker ran

@@ -13,7 +13,7 @@ to right in plain IEEE double (no fused multiply-add), and the 2 x 2
 ``S^-1`` is ``[[d, -b], [-c, a]] / (a d - b c)``. numpy's ``dot`` hands the
 same products to BLAS, whose kernels sum in an order (and with fused
 multiply-adds) that depends on the CPU, so filterpy's bits do too; ours
-agree with filterpy's to about 1e-15 relative (``tests/test_kalman.py``).
+agree with filterpy's to 1e-12 or better (``tests/test_kalman.py``).
 
 The C kernels (``_kernels.c``, see :mod:`swarm.core.kernels`) do it in one
 call each: a filter step costs about a microsecond instead of filterpy's

@@ -1,5 +1,5 @@
 """Bounded tables for the memos of the fold's hot path (footprints, track
-imprints, Kalman steps): a dict in insertion order, whose oldest entry goes
+imprints): a dict in insertion order, whose oldest entry goes
 when it is full. A table that moves an entry to the end on a hit (pop, then
 put back) evicts the least recently used one instead."""
 
