@@ -29,6 +29,23 @@ get_buffer(PyObject *obj, Py_buffer *view, int writable, char kind, Py_ssize_t i
     return 0;
 }
 
+static void
+release_all(Py_buffer *b, int n)
+{
+    for (int i = 0; i < n; i++)
+        PyBuffer_Release(&b[i]);
+}
+
+/* Parse (array, double) into a writable double buffer and the number. */
+static int
+array_and_double(PyObject *args, Py_buffer *b, double *d, const char *name)
+{
+    PyObject *o;
+    if (!PyArg_ParseTuple(args, "Od", &o, d))
+        return -1;
+    return get_buffer(o, b, 1, 'd', 8, name);
+}
+
 /* dst[j] = src[j] == 0.5 over a row; returns how many are. */
 static Py_ssize_t
 mark_half(unsigned char *restrict dst, const double *restrict src, Py_ssize_t nx)
@@ -63,10 +80,9 @@ law_b_row(double *restrict row, const unsigned char *up, const unsigned char *mi
 static PyObject *
 law_b(PyObject *self, PyObject *args)
 {
-    PyObject *qo;
     double p;
     Py_buffer q;
-    if (!PyArg_ParseTuple(args, "Od", &qo, &p) || get_buffer(qo, &q, 1, 'd', 8, "q") != 0)
+    if (array_and_double(args, &q, &p, "q") != 0)
         return NULL;
     if (q.ndim != 2) {
         PyBuffer_Release(&q);
@@ -147,62 +163,45 @@ done:
 static PyObject *
 imprint_exponent(PyObject *self, PyObject *args)
 {
-    PyObject *cyo, *cxo, *vo, *ino;
+    PyObject *o[4];
     double y0, x0, r2, two_s2;
-    Py_buffer cy, cx, v, in;
-    if (!PyArg_ParseTuple(args, "OOddddOO", &cyo, &cxo, &y0, &x0, &r2, &two_s2, &vo, &ino))
+    Py_buffer b[4];
+    const char *names[4] = {"cy", "cx", "v", "inside"};
+    if (!PyArg_ParseTuple(args, "OOddddOO", &o[0], &o[1], &y0, &x0, &r2, &two_s2, &o[2], &o[3]))
         return NULL;
-    if (get_buffer(cyo, &cy, 0, 'd', 8, "cy") != 0)
-        return NULL;
-    if (get_buffer(cxo, &cx, 0, 'd', 8, "cx") != 0) {
-        PyBuffer_Release(&cy);
-        return NULL;
-    }
-    if (get_buffer(vo, &v, 1, 'd', 8, "v") != 0) {
-        PyBuffer_Release(&cy);
-        PyBuffer_Release(&cx);
-        return NULL;
-    }
-    if (get_buffer(ino, &in, 1, '?', 1, "inside") != 0) {
-        PyBuffer_Release(&cy);
-        PyBuffer_Release(&cx);
-        PyBuffer_Release(&v);
-        return NULL;
-    }
-    Py_ssize_t ny = cy.len / 8, nx = cx.len / 8;
-    PyObject *result = NULL;
-    if (v.len != ny * nx * 8 || in.len != ny * nx) {
-        PyErr_SetString(PyExc_ValueError, "v and inside must hold len(cy) x len(cx) cells");
-    } else {
-        const double *ys = cy.buf, *xs = cx.buf;
-        double *out = v.buf;
-        unsigned char *mask = in.buf;
-        for (Py_ssize_t i = 0; i < ny; i++) {
-            double dy = ys[i] - y0, dy2 = dy * dy;
-            for (Py_ssize_t j = 0; j < nx; j++) {
-                double dx = xs[j] - x0, d2 = dy2 + dx * dx;
-                mask[i * nx + j] = d2 <= r2;
-                out[i * nx + j] = -d2 / two_s2;
-            }
+    for (int i = 0; i < 4; i++)
+        if (get_buffer(o[i], &b[i], i >= 2, i == 3 ? '?' : 'd', i == 3 ? 1 : 8, names[i]) != 0) {
+            release_all(b, i);
+            return NULL;
         }
-        result = Py_None;
-        Py_INCREF(result);
+    Py_ssize_t ny = b[0].len / 8, nx = b[1].len / 8;
+    if (b[2].len != ny * nx * 8 || b[3].len != ny * nx) {
+        release_all(b, 4);
+        PyErr_SetString(PyExc_ValueError, "v and inside must hold len(cy) x len(cx) cells");
+        return NULL;
     }
-    PyBuffer_Release(&cy);
-    PyBuffer_Release(&cx);
-    PyBuffer_Release(&v);
-    PyBuffer_Release(&in);
-    return result;
+    const double *ys = b[0].buf, *xs = b[1].buf;
+    double *out = b[2].buf;
+    unsigned char *mask = b[3].buf;
+    for (Py_ssize_t i = 0; i < ny; i++) {
+        double dy = ys[i] - y0, dy2 = dy * dy;
+        for (Py_ssize_t j = 0; j < nx; j++) {
+            double dx = xs[j] - x0, d2 = dy2 + dx * dx;
+            mask[i * nx + j] = d2 <= r2;
+            out[i * nx + j] = -d2 / two_s2;
+        }
+    }
+    release_all(b, 4);
+    Py_RETURN_NONE;
 }
 
 /* imprint_rescale(g, g_rim): in place, clip(0.5 + 0.5 (g - g_rim) / (1 - g_rim), 0.5, 1). */
 static PyObject *
 imprint_rescale(PyObject *self, PyObject *args)
 {
-    PyObject *go;
     double g_rim;
     Py_buffer g;
-    if (!PyArg_ParseTuple(args, "Od", &go, &g_rim) || get_buffer(go, &g, 1, 'd', 8, "g") != 0)
+    if (array_and_double(args, &g, &g_rim, "g") != 0)
         return NULL;
     double *x = g.buf, one_minus = 1.0 - g_rim;
     for (Py_ssize_t k = 0; k < g.len / 8; k++) {
@@ -247,13 +246,6 @@ get_doubles(PyObject *o, Py_buffer *b, Py_ssize_t n, const char *name, int writa
         return -1;
     }
     return 0;
-}
-
-static void
-release_all(Py_buffer *b, int n)
-{
-    for (int i = 0; i < n; i++)
-        PyBuffer_Release(&b[i]);
 }
 
 /* kf_predict(F, Q, x, P, x_out, P_out): x- = F x+, P- = (F P+) F' + Q. */
@@ -366,7 +358,7 @@ static PyMethodDef methods[] = {
     {NULL, NULL, 0, NULL},
 };
 
-static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_kernels", "The map's hot loops (see kernels.py).", -1, methods};
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_kernels", "The map's hot loops (see kernels.py).", -1, methods, NULL, NULL, NULL, NULL};
 
 PyMODINIT_FUNC
 PyInit__kernels(void)
