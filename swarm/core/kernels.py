@@ -15,7 +15,10 @@ SIMD ``exp`` and libm's differ in the last bit), so the imprint is two
 kernels around one ``np.exp``.
 
 Without the extension (no compiler at install), the numpy versions run: the
-same results, slower. ``COMPILED`` says which is in use.
+same results, slower. ``COMPILED`` says which is in use. An editable install
+builds the extension into the source tree: after editing ``_kernels.c``, run
+``pip install -e .`` again (the tests compare the two, so a stale build
+fails them).
 """
 
 from __future__ import annotations
