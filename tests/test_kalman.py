@@ -9,7 +9,7 @@ import pytest
 from filterpy.kalman import predict as kf_predict
 from filterpy.kalman import update as kf_update
 
-from swarm.core import kalman
+from swarm.core import kalman, kernels
 from swarm.core.kalman import Kalman
 from swarm.core.rng import rng_for
 from swarm.core.tracker import cv_transition, position_measurement, white_accel_noise
@@ -22,7 +22,7 @@ def _state(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     return rng.normal(0.0, 100.0, size=4), m @ m.T + np.eye(4) * rng.uniform(0.01, 100.0)
 
 
-COMPILED = pytest.mark.skipif(kalman._kernels_predict is None, reason="the compiled kernels are not built (no C compiler)")
+COMPILED = pytest.mark.skipif(not kernels.COMPILED, reason="the compiled kernels are not built (no C compiler)")
 
 
 @pytest.fixture(params=[pytest.param("compiled", marks=COMPILED), "numpy"])
@@ -56,8 +56,8 @@ def test_compiled_and_numpy_steps_give_the_same_bits() -> None:
         for _ in range(300):
             m = rng.normal(size=(n, n))
             x, P, z = rng.normal(0.0, 100.0, size=n), m @ m.T + np.eye(n), rng.normal(0.0, 100.0, size=2)
-            for c, py, args in ((kalman._kernels_predict, kalman._predict, (F, Qm, x, P)),
-                                (kalman._kernels_update, kalman._update, (Hm, R, x, P, z))):
+            for c, py, args in ((kernels._kernels.kf_predict, kalman._predict, (F, Qm, x, P)),
+                                (kernels._kernels.kf_update, kalman._update, (Hm, R, x, P, z))):
                 outs = [(np.empty(n), np.empty((n, n))) for _ in range(2)]
                 assert c(*args, *outs[0]) in (None, True) and py(*args, *outs[1]) in (None, True)
                 assert outs[0][0].tobytes() == outs[1][0].tobytes() and outs[0][1].tobytes() == outs[1][1].tobytes()
@@ -80,7 +80,9 @@ def test_bad_shapes_are_refused_by_name() -> None:
 
 @COMPILED
 def test_the_compiled_steps_refuse_bad_arrays_by_name() -> None:
+    with pytest.raises(ValueError, match="F: expected a square matrix"):
+        kernels._kernels.kf_predict(np.eye(4, 3), Q, np.zeros(4), np.eye(4), np.empty(4), np.empty((4, 4)))
     with pytest.raises(ValueError, match="x: expected 4 numbers"):
-        kalman._kernels_predict(A, Q, np.zeros(3), np.eye(4), np.empty(4), np.empty((4, 4)))
+        kernels._kernels.kf_predict(A, Q, np.zeros(3), np.eye(4), np.empty(4), np.empty((4, 4)))
     with pytest.raises(TypeError, match="P_out: expected"):
-        kalman._kernels_update(H, R, np.zeros(4), np.eye(4), np.zeros(2), np.empty(4), np.empty((4, 4), dtype=np.float32))
+        kernels._kernels.kf_update(H, R, np.zeros(4), np.eye(4), np.zeros(2), np.empty(4), np.empty((4, 4), dtype=np.float32))

@@ -12,6 +12,7 @@ import pytest
 from swarm.core import kernels
 from swarm.core.grid import Grid
 from swarm.core.probmap import G_RIM, imprint_values
+from test_probmap import _where_formula
 
 NUMPY_IMPL = type("NumpyKernels", (), {k: staticmethod(f) for k, f in kernels.NUMPY.items()})
 IMPLS = {"numpy": NUMPY_IMPL} | ({"compiled": kernels._kernels} if kernels.COMPILED else {})
@@ -23,14 +24,6 @@ def test_the_compiled_kernels_are_built_and_in_use() -> None:
     assert kernels.COMPILED and kernels.law_b is kernels._kernels.law_b
 
 
-def _numpy_law_b(q: np.ndarray, p: float) -> np.ndarray:
-    eq = q == 0.5
-    near = np.pad(eq, 1)
-    d = near[:-2, 1:-1] | near[2:, 1:-1] | near[1:-1, :-2] | near[1:-1, 2:]
-    step = np.minimum(np.maximum(0.5 - q, -p), p)
-    return np.where(d & ~eq, q + step, q)
-
-
 @pytest.mark.parametrize("impl", IMPLS)
 @pytest.mark.parametrize("shape", [(1, 1), (1, 9), (9, 1), (76, 128), (131, 515)])
 @pytest.mark.parametrize("unknown_share", [0.0, 0.01, 0.3, 1.0])
@@ -40,7 +33,7 @@ def test_law_b_kernel_equals_numpy(impl: str, shape: tuple[int, int], unknown_sh
     q[rng.random(shape) < unknown_share] = 0.5
     q[rng.random(shape) < 0.01] = np.nan  # kept as numpy keeps it
     for _ in range(3):
-        expected = _numpy_law_b(q, 0.075)
+        expected = _where_formula(q, 0.075)
         IMPLS[impl].law_b(q, 0.075)
         assert q.tobytes() == expected.tobytes()
 

@@ -257,24 +257,18 @@ kf_predict(PyObject *self, PyObject *args)
     const char *names[6] = {"F", "Q", "x", "P", "x_out", "P_out"};
     if (!PyArg_ParseTuple(args, "OOOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5]))
         return NULL;
-    Py_ssize_t n = 0;
-    for (int i = 0; i < 6; i++) {
-        if (i == 0) {
-            if (get_buffer(o[0], &b[0], 0, 'd', 8, "F") != 0)
-                return NULL;
-            for (n = 0; n * n * 8 < b[0].len; n++)
-                ;
-            if (n * n * 8 != b[0].len || n > KF_MAX) {
-                PyBuffer_Release(&b[0]);
-                return PyErr_Format(PyExc_ValueError, "F: expected a square matrix of at most %d x %d", KF_MAX, KF_MAX);
-            }
-            continue;
-        }
+    if (get_buffer(o[0], &b[0], 0, 'd', 8, "F") != 0)
+        return NULL;
+    Py_ssize_t n = b[0].ndim == 2 ? b[0].shape[0] : 0;
+    if (n == 0 || b[0].shape[1] != n || n > KF_MAX) {
+        PyBuffer_Release(&b[0]);
+        return PyErr_Format(PyExc_ValueError, "F: expected a square matrix of at most %d x %d", KF_MAX, KF_MAX);
+    }
+    for (int i = 1; i < 6; i++)
         if (get_doubles(o[i], &b[i], (i == 2 || i == 4) ? n : n * n, names[i], i >= 4) != 0) {
             release_all(b, i);
             return NULL;
         }
-    }
     const double *F = b[0].buf, *Q = b[1].buf, *x = b[2].buf, *P = b[3].buf;
     double *xo = b[4].buf, *Po = b[5].buf, FP[KF_MAX * KF_MAX];
     int k = (int)n;

@@ -68,10 +68,8 @@ def _update(H: np.ndarray, R: np.ndarray, x: np.ndarray, P: np.ndarray, z: np.nd
     return True
 
 
-_kernels_predict = kernels._kernels.kf_predict if kernels.COMPILED else None
-_kernels_update = kernels._kernels.kf_update if kernels.COMPILED else None
-_c_predict = _kernels_predict or _predict  # what the filter calls
-_c_update = _kernels_update or _update
+_c_predict = kernels._kernels.kf_predict if kernels.COMPILED else _predict  # what the filter calls
+_c_update = kernels._kernels.kf_update if kernels.COMPILED else _update
 
 
 class Kalman:

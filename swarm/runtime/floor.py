@@ -26,7 +26,9 @@ import struct
 import sys
 import time
 
+from swarm import keys
 from swarm.bus import Overflow
+from swarm.runtime.common import Membership, wait_for
 from swarm.zenoh_bus import ZenohBus, make_config
 
 OBS_B, CMD_B, RADIO_B = 200, 64, 128
@@ -43,48 +45,46 @@ def _step_of(payload: bytes) -> int:
 
 async def _agent(bus: ZenohBus, run: str, uav: str, uavs: list[str], steps: int) -> None:
     notify = asyncio.Event()
-    obs = bus.subscribe(f"floor/{run}/obs/{uav}", 64, Overflow.DROP_NEWEST, notify)
-    radio = bus.subscribe(f"floor/{run}/radio/*", 1 << 16, Overflow.DROP_NEWEST, notify)
-    bus.declare_token(f"floor/{run}/alive/{uav}")
+    obs = bus.subscribe(keys.obs(run, uav), 64, Overflow.DROP_NEWEST, notify)
+    radio = [bus.subscribe(keys.radio(run, u), 1 << 16, Overflow.DROP_NEWEST, notify) for u in uavs if u != uav]
+    bus.declare_token(keys.alive(run, uav))
     heard = {u: -1 for u in uavs if u != uav}  # the newest bundle of each peer
     step = -1
+
+    def peers_ready() -> bool:  # as the lockstep agent: step k once every peer's bundle of k - 1 is in
+        for s in (s for sub in radio for s in sub.drain()):
+            peer = keys.last_segment(s.key)
+            heard[peer] = max(heard[peer], _step_of(s.payload))
+        return all(h >= step - 1 for h in heard.values())
+
     while step < steps - 1:
         step = _step_of((await obs.get(START_TIMEOUT_S)).payload)
-        while True:  # as the lockstep agent: step k once every peer's bundle of k - 1 is in
-            for s in radio.drain():
-                peer = s.key.rsplit("/", 1)[1]
-                if peer in heard:
-                    heard[peer] = max(heard[peer], _step_of(s.payload))
-            if all(h >= step - 1 for h in heard.values()):
-                break
-            notify.clear()
-            await asyncio.wait_for(notify.wait(), START_TIMEOUT_S)
-        bus.put(f"floor/{run}/cmd/{uav}", _payload(step, CMD_B))
-        bus.put(f"floor/{run}/radio/{uav}", _payload(step, RADIO_B))
+        await wait_for(notify, peers_ready, START_TIMEOUT_S, lambda: f"the bundles of step {step - 1}")
+        bus.put(keys.cmd(run, uav), _payload(step, CMD_B))
+        bus.put(keys.radio(run, uav), _payload(step, RADIO_B))
 
 
 async def _world(bus: ZenohBus, run: str, uavs: list[str], steps: int) -> float:
     notify = asyncio.Event()
-    alive = bus.watch_alive(f"floor/{run}/alive/*", notify)
-    cmds = bus.subscribe(f"floor/{run}/cmd/*", 4096, Overflow.DROP_NEWEST)
-    here: set[str] = set()
-    deadline = time.monotonic() + START_TIMEOUT_S
-    while len(here) < len(uavs):
-        here |= {s.key.rsplit("/", 1)[1] for s in alive.drain() if s.alive}
-        if len(here) < len(uavs):
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"floor: {sorted(set(uavs) - here)} did not come alive")
-            notify.clear()
-            await asyncio.wait_for(notify.wait(), START_TIMEOUT_S)
+    members = Membership(bus.watch_alive(keys.all_of(run, "alive"), notify))
+    cmds = bus.subscribe(keys.all_of(run, "cmd"), 4096, Overflow.DROP_NEWEST, notify)
+
+    def everyone_here() -> bool:
+        members.update()
+        return members.alive >= set(uavs)
+
+    await wait_for(notify, everyone_here, START_TIMEOUT_S, lambda: f"{sorted(set(uavs) - members.alive)} to come alive")
     t0 = time.perf_counter()
     for k in range(steps):
         for uav in uavs:
-            bus.put(f"floor/{run}/obs/{uav}", _payload(k, OBS_B))
+            bus.put(keys.obs(run, uav), _payload(k, OBS_B))
         got: set[str] = set()
-        while len(got) < len(uavs):
-            s = await cmds.get(START_TIMEOUT_S)
-            if _step_of(s.payload) == k:
-                got.add(s.key.rsplit("/", 1)[1])
+
+        def all_commands() -> bool:
+            got.update(keys.last_segment(s.key) for s in cmds.drain() if _step_of(s.payload) == k)  # noqa: B023
+            return len(got) == len(uavs)
+
+        await wait_for(notify, all_commands, START_TIMEOUT_S, lambda: f"the commands of step {k}")  # noqa: B023
     return time.perf_counter() - t0
 
 
