@@ -10,7 +10,8 @@ setup(
         Extension(
             "swarm.core._kernels",
             ["swarm/core/_kernels.c"],
-            extra_compile_args=["-O3", "-march=x86-64-v2", "-ffp-contract=off"],  # numpy's baseline CPU; no fused multiply-add: numpy's bits
+            # numpy's baseline CPU; no fused multiply-add: numpy's bits
+            extra_compile_args=["-O3", "-march=x86-64-v2", "-ffp-contract=off"],
             optional=True,
         )
     ]

@@ -28,13 +28,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agents.records import ObsRecord
+from swarm.config.types import Scenario
 from swarm.core import probmap
 from swarm.core.camera import CameraPose, footprint_cells
 from swarm.core.grid import Grid
 from swarm.core.memo import keep
 from swarm.core.tracker import Tracker, TrackerParams, TrackerState
-from swarm.scenario import Scenario
+from swarm.protocol.records import ObsRecord
 
 FOOTPRINT_CACHE = 256  # recent footprints kept (a step makes one per UAV; replays reuse them)
 FOOTPRINTS_PER_UAV = 96  # with many UAVs: enough for a replay of 90 steps

@@ -30,7 +30,6 @@ peer is live while its bundles keep arriving (heard within ``PEER_TIMEOUT_S``).
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -39,12 +38,13 @@ import numpy as np
 from agents.belief import Belief, BeliefModel
 from agents.fusion import make_fusion
 from agents.fusion.base import Fusion
-from agents.records import Command, Gimbal, ObsRecord, Pose, RadioBundle
+from swarm.config.types import Scenario, SearchArea
+from swarm.config.vocab import UavMode
 from swarm.core import guidance as gd
 from swarm.core.allocation import assign_groups, group_targets
 from swarm.core.camera import CameraPose, ground_radius_m, look_angles, seen
 from swarm.core.tracker import Track
-from swarm.scenario import Scenario, SearchArea
+from swarm.protocol.records import Command, Gimbal, Pose, RadioBundle, own_record
 
 PEER_TIMEOUT_S = 5.0
 # replay: a UAV with a record held this recent counts in the assignment. CHOICE,
@@ -61,23 +61,6 @@ ORBIT_RANGE_FRACTION = 0.8  # the orbit stays within this share of the camera's 
 class Aim:
     track_id: str | None = None
     since_step: int = 0
-
-
-def own_record(uav_id: str, step: int, pose: Pose, gimbal: Gimbal, detections: np.ndarray) -> ObsRecord:
-    """A UAV's record of one step: one a step, so its sequence number is the step.
-
-    CHOICE: its numbers are rounded to float32 (at most 0.25 mm at 2.5 km,
-    1e-7 rad), so the wire carries them in half the bytes and every holder,
-    the UAV itself included, folds exactly the same values."""
-    head = (pose.x_m, pose.y_m, pose.h_m, pose.heading_rad, gimbal.pan_rad, gimbal.tilt_rad)
-    try:  # struct's float32 packing rounds to nearest, as numpy's cast does
-        r = list(struct.unpack("<6f", struct.pack("<6f", *head)))
-    except OverflowError:  # beyond float32's range: numpy's cast (to inf)
-        r = [float(v) for v in np.array(head).astype(np.float32)]
-    dets = np.asarray(detections, dtype=float).reshape(-1, 2)
-    if len(dets):
-        dets = dets.astype(np.float32).astype(float)
-    return ObsRecord(uav_id, step, step, Pose(*r[:4]), Gimbal(r[4], r[5]), dets)
 
 
 class AgentBrain:
@@ -103,7 +86,7 @@ class AgentBrain:
             grid.cell_m,
         )
         self.fusion: Fusion = make_fusion(scenario, uav_id, self.model)
-        self.mode = "fly_to_search_area"
+        self.mode: UavMode = "fly_to_search_area"
         self.entered_area = False
         self.aim = Aim()
         self.lost: list[tuple[int, str]] = []
@@ -131,9 +114,7 @@ class AgentBrain:
         delivered at ``step``, and let the strategy fold them in if it can
         (``replay``'s ``prepare``). :meth:`step` then gives the same bits."""
         self.hear(inbox)
-        ahead = getattr(self.fusion, "prepare", None)
-        if ahead is not None:
-            ahead(step)
+        self.fusion.prepare(step)
 
     @property
     def belief(self) -> Belief:
@@ -155,9 +136,9 @@ class AgentBrain:
         """The confirmed tracks and live UAVs (sorted, with positions) that
         the assignment is computed from: the strategy's shared view if it has
         one (``replay``), else this UAV's own tracks and newest poses."""
-        shared = getattr(self.fusion, "shared_view", None)
+        shared = self.fusion.shared_view(step, int(round(SHARED_VIEW_TIMEOUT_S / self.sc.mission.dt_s)))
         if shared is not None:
-            tracks, uavs = shared(step, int(round(SHARED_VIEW_TIMEOUT_S / self.sc.mission.dt_s)))
+            tracks, uavs = shared
             return tracks, [(uid, p.xy) for uid, p in uavs]
         return self.confirmed_tracks(), self._live_uavs(step, pose)
 
@@ -224,5 +205,5 @@ class AgentBrain:
             worst = max(members, key=lambda t: (t.sigma_m, t.id))
             if worst.id != self.aim.track_id:
                 self.aim = Aim(worst.id, step)
-        target = members[ids.index(self.aim.track_id)]
+        target = next(t for t in members if t.id == self.aim.track_id)
         return look_angles(xyh, pose.heading_rad, (float(target.x[0]), float(target.x[1])))

@@ -8,5 +8,8 @@ keyed by ``(seed, sender, receiver, seq)``, so every process reaches the same
 ones; every decision is counted per link and per cause. Like ``swarm.core`` it
 does no I/O, reads no clock and draws from no global random state
 (``tests/test_purity.py``). With every impairment off (``PROFILES["ideal"]``)
-it is the chapter's perfect communication.
+it is the chapter's perfect communication. :mod:`netem.profiles` names
+link profiles and turns a scenario's ``[network]`` into the model's config.
+The glue that carries radio bundles through the model is a driver's
+(``swarm.drivers.radio``).
 """

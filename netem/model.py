@@ -44,8 +44,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from statistics import NormalDist
 
-CAUSES: tuple[str, ...] = ("partition", "range", "burst", "loss", "bandwidth")
-JITTERS: tuple[str, ...] = ("uniform", "exponential", "normal")
+from swarm.config.links import LinkParams, Outage, Partition
+from swarm.config.vocab import CAUSES, Cause
+
 BUCKET_WINDOW = 4096  # messages per sender bucket kept for late receivers of the same message
 _WORDS = struct.Struct("<8Q").unpack
 _TO_UNIT = 2.0**-53
@@ -53,82 +54,6 @@ _ZEROS = (0,) * 8
 _NORMAL_INV = NormalDist().inv_cdf
 _COUNTS = ("sent", "delivered", "duplicated", "bytes_sent")
 _R_RANGE, _R_STATE, _R_BURST, _R_LOSS, _R_JITTER, _R_DUP, _R_DUP_JITTER = range(7)
-
-
-@dataclass(frozen=True)
-class LinkParams:
-    """One link's impairments; all off by default (the chapter's perfect link)."""
-
-    range_m: float = 0.0  # hard cut-off distance; 0 = unlimited
-    range_soft_m: float = 0.0  # 0 < soft < range: delivery 1 up to soft, linearly 0 at range_m
-    loss: float = 0.0  # independent loss probability
-    burst_enter: float = 0.0  # Gilbert-Elliott P(good -> bad) per message
-    burst_leave: float = 1.0  # P(bad -> good) per message
-    burst_loss_good: float = 0.0  # loss probability in the good state
-    burst_loss_bad: float = 1.0  # loss probability in the bad state
-    delay_s: float = 0.0  # fixed delay
-    jitter_s: float = 0.0  # jitter scale
-    jitter: str = "uniform"  # U[0, jitter_s] | exponential mean jitter_s | |N(0, jitter_s)|
-    duplicate: float = 0.0  # probability that a delivered message comes twice
-    bandwidth_Bps: float = 0.0  # sender's token bucket rate, bytes/s; 0 = unlimited
-    queue_bytes: float = 65536.0  # sender's queue bound; past it the tail drops
-
-    def __post_init__(self) -> None:
-        probs = (self.loss, self.burst_enter, self.burst_leave, self.burst_loss_good, self.burst_loss_bad, self.duplicate)
-        scales = (self.range_m, self.range_soft_m, self.delay_s, self.jitter_s, self.bandwidth_Bps, self.queue_bytes)
-        ok = all(0.0 <= x <= 1.0 for x in probs) and all(0.0 <= x < math.inf for x in scales)
-        if not ok or self.jitter not in JITTERS:
-            raise ValueError(f"probabilities in [0, 1], finite scales >= 0, jitter in {JITTERS}: {self}")
-
-    @property
-    def soft_range(self) -> bool:
-        return 0.0 < self.range_soft_m < self.range_m
-
-    @property
-    def random(self) -> bool:
-        """Whether a decision on this link needs random draws."""
-        drawn = (self.burst_enter, self.burst_loss_good, self.loss, self.jitter_s, self.duplicate)
-        return self.soft_range or any(x > 0 for x in drawn)
-
-    @property
-    def ideal(self) -> bool:
-        return not (self.random or self.range_m or self.delay_s or self.bandwidth_Bps)
-
-
-PROFILES: dict[str, LinkParams] = {
-    # Perfect links: everything delivered at once (the chapter's assumption).
-    "ideal": LinkParams(),
-    # A poor but unlimited link: 30 % independent loss, 0.1 s delay plus U[0, 0.05] s jitter.
-    "lossy": LinkParams(loss=0.3, delay_s=0.1, jitter_s=0.05, jitter="uniform"),
-    # A contested channel: 600 m sure / 900 m cut-off, 10 % loss plus fades (bursts of
-    # mean 1 / 0.3 = 3.3 messages, 14 % of the time), 0.3 s + Exp(0.2 s) delay, 2 %
-    # duplicates, 4000 B/s per sender with an 8000 B queue (two seconds of backlog).
-    "contested": LinkParams(range_m=900.0, range_soft_m=600.0, loss=0.1, burst_enter=0.05, burst_leave=0.3,
-                            delay_s=0.3, jitter_s=0.2, jitter="exponential", duplicate=0.02,
-                            bandwidth_Bps=4000.0, queue_bytes=8000.0),
-}
-
-
-@dataclass(frozen=True)
-class Partition:
-    """During ``[start_s, end_s)`` no message passes between a member of ``a`` and one of ``b``."""
-
-    start_s: float
-    end_s: float
-    a: frozenset[str]
-    b: frozenset[str]
-
-    def separates(self, x: str, y: str) -> bool:
-        return (x in self.a and y in self.b) or (x in self.b and y in self.a)
-
-
-@dataclass(frozen=True)
-class Outage:
-    """During ``[start_s, end_s)`` the UAV's radio is down: it hears nothing, nobody hears it."""
-
-    start_s: float
-    end_s: float
-    uav: str
 
 
 @dataclass(frozen=True)
@@ -161,7 +86,7 @@ class Decision:
     """One message's fate at one receiver; it arrives at ``t_s + latency_s`` (and the copy's)."""
 
     delivered: bool
-    cause: str | None  # None when delivered, else one of CAUSES
+    cause: Cause | None  # None when delivered, else one of CAUSES
     latency_s: float  # delay + jitter + queueing (0 when dropped)
     copies: int  # 0 when dropped, 1, or 2 when duplicated
     duplicate_latency_s: float = 0.0  # the second copy's latency when copies == 2

@@ -25,7 +25,10 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from swarm import scenario as scn
+from swarm.config import loader as scn
+from swarm.config.schema import ScenarioError
+from swarm.config.types import Scenario
+from swarm.config.vocab import RUNNERS, TIME_MODES
 from swarm.sweep.spec import SweepError
 
 log = logging.getLogger("swarm")
@@ -43,7 +46,7 @@ def _add_scenario_args(p: argparse.ArgumentParser, required: bool) -> None:
 def _add_zenoh_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect", help="Zenoh endpoint of the router, e.g. tcp/127.0.0.1:7447")
     p.add_argument("--run-id", default="default", help="the run's id: keys are scoped by it")
-    p.add_argument("--mode", choices=["lockstep", "realtime"], default="lockstep")
+    p.add_argument("--mode", choices=TIME_MODES, default="lockstep")
     p.add_argument("--zenoh-config", help="a Zenoh json5 config file (see deploy/)")
     p.add_argument("--watch-launcher", action="store_true", help=argparse.SUPPRESS)
 
@@ -54,15 +57,15 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a mission and write a run folder")
     _add_scenario_args(run, required=False)
-    run.add_argument("--runner", choices=["zenoh", "inproc"], default="zenoh")
-    run.add_argument("--mode", choices=["lockstep", "realtime"], default="lockstep")
+    run.add_argument("--runner", choices=RUNNERS, default="zenoh")
+    run.add_argument("--mode", choices=TIME_MODES, default="lockstep")
     run.add_argument("--zenoh-config", help="a Zenoh json5 config file for the world and agents")
     run.add_argument("--out", help="run folder (default: runs/<time>-<name>-s<seed>)")
     sweep = sub.add_parser("sweep", help="run a parameter sweep and write its tables and plots")
     sweep.add_argument("sweep", help="the sweep file (TOML)")
     sweep.add_argument("--out", help="the sweep's folder (default: sweeps/<name>)")
     sweep.add_argument("--jobs", type=int, help="parallel runs (default: all cores in process, 1 over Zenoh)")
-    sweep.add_argument("--runner", choices=["inproc", "zenoh"], default="inproc")
+    sweep.add_argument("--runner", choices=RUNNERS, default="inproc")
     sweep.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler, e.g. tcp://host:8786")
     sweep.add_argument("--execute", metavar="MODULE:FUNCTION",
                        help="run FUNCTION(scenario, run_dir) -> summary instead of the runner's mission")
@@ -89,7 +92,7 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _load(args: argparse.Namespace) -> scn.Scenario:
+def _load(args: argparse.Namespace) -> Scenario:
     overrides = list(args.overrides)
     if args.seed is not None:
         overrides.append(f"seed={args.seed}")
@@ -97,7 +100,7 @@ def _load(args: argparse.Namespace) -> scn.Scenario:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from swarm.outputs import default_run_dir, result_paragraph
+    from swarm.outputs.run_folder import default_run_dir, result_paragraph
 
     sc = _load(args)
     out = Path(args.out) if args.out else default_run_dir(sc)
@@ -106,24 +109,24 @@ def cmd_run(args: argparse.Namespace) -> int:
             raise SystemExit("swarm: --runner inproc runs in lockstep only")
         summary = _run_inproc(sc, out)
     else:
-        from swarm.runtime.run import run_zenoh
+        from swarm.drivers.runtime.run import run_zenoh
 
-        summary = asyncio.run(run_zenoh(sc, out, args.mode, args.zenoh_config))
-        if summary is None:
+        zenoh_summary = asyncio.run(run_zenoh(sc, out, args.mode, args.zenoh_config))
+        if zenoh_summary is None:
             return EXIT_FAILED
+        summary = zenoh_summary
     print(result_paragraph(summary))
     print(f"Run folder: {out}")
     return EXIT_INTERRUPTED if summary.get("interrupted") else 0
 
 
-def _run_inproc(sc: scn.Scenario, out: Path) -> dict:
-    from swarm.lockstep import run_inproc
-    from swarm.outputs import write_run
-    from swarm.snapshot import final_maps_and_footprints
+def _run_inproc(sc: Scenario, out: Path) -> dict:
+    from swarm.drivers.lockstep import run_inproc
+    from swarm.outputs.run_folder import write_run
 
     result = run_inproc(sc)
     summary = result.summary()
-    maps, footprints = final_maps_and_footprints(result)
+    maps, footprints = result.final_maps_and_footprints()
     write_run(out, sc, summary, result.recorder.rows, maps, footprints)
     return summary
 
@@ -172,20 +175,20 @@ def cmd_scenario(_: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from swarm.bench import run_bench
+    from swarm.bench.main import run_bench
 
     print(json.dumps(run_bench(quick=args.quick), indent=2))
     return 0
 
 
 def cmd_child(args: argparse.Namespace) -> int:
-    from swarm.runtime.run import serve_child
+    from swarm.drivers.runtime.run import serve_child
 
     return asyncio.run(serve_child(args.command, args, _load(args)))
 
 
 def cmd_router(args: argparse.Namespace) -> int:
-    from swarm.runtime.run import serve_router
+    from swarm.drivers.runtime.run import serve_router
 
     return asyncio.run(serve_router(args.listen, args.zenoh_config))
 
@@ -201,7 +204,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "bench": cmd_bench, "router": cmd_router, "world": cmd_child, "agent": cmd_child}
     try:
         return handlers[args.command](args)
-    except (scn.ScenarioError, SweepError) as e:
+    except (ScenarioError, SweepError) as e:
         print(f"swarm: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
 

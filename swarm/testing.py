@@ -50,15 +50,17 @@ from typing import TYPE_CHECKING, Any, AsyncIterator, Callable, Iterator
 
 import pytest
 
+from swarm.config.vocab import TimeMode
+
 try:  # the fixtures also work for users in pytest-asyncio's strict mode
     from pytest_asyncio import fixture as _async_fixture
 except ImportError:  # pragma: no cover - a plugin must not break pytest where pytest-asyncio is missing
     _async_fixture = pytest.fixture  # type: ignore[assignment]
 
 if TYPE_CHECKING:
-    from swarm.runtime.launcher import LiveSwarm
-    from swarm.scenario import Scenario
-    from swarm.zenoh_bus import ZenohBus
+    from swarm.bus.zenoh_bus import ZenohBus
+    from swarm.config.types import Scenario
+    from swarm.drivers.runtime.launcher import LiveSwarm
 
 log = logging.getLogger(__name__)
 Progress = dict[str, Any]
@@ -69,7 +71,7 @@ ROUTER_STOP_GRACE_S = 3.0
 
 def free_port() -> int:
     """A TCP port on 127.0.0.1 that was free a moment ago."""
-    from swarm.runtime.launcher import free_port as _free_port
+    from swarm.drivers.runtime.launcher import free_port as _free_port
 
     return _free_port()
 
@@ -128,7 +130,7 @@ def zenoh_router(tmp_path_factory: pytest.TempPathFactory) -> Iterator[RouterPro
 @_async_fixture
 async def zenoh_bus_factory(zenoh_router: RouterProcess) -> AsyncIterator[Callable[[], ZenohBus]]:
     """``factory()`` opens a ZenohBus client of ``zenoh_router`` (call it in the test's loop)."""
-    from swarm.zenoh_bus import ZenohBus, make_config
+    from swarm.bus.zenoh_bus import ZenohBus, make_config
 
     buses: list[ZenohBus] = []
 
@@ -149,16 +151,17 @@ async def launch_swarm(
     scenario_or_path: Scenario | str | os.PathLike[str] | None = None,
     *overrides: str,
     out: str | os.PathLike[str] | None = None,
-    mode: str = "lockstep",
+    mode: TimeMode = "lockstep",
 ) -> AsyncIterator[LiveSwarm]:
-    """A running swarm (see ``swarm.runtime.launcher.open_swarm``): the
+    """A running swarm (see ``swarm.drivers.runtime.launcher.open_swarm``): the
     default scenario, a TOML file merged over it, or a Scenario; then the
     ``KEY=VALUE`` overrides. Whatever still runs is stopped on leaving."""
-    from swarm import scenario as scn
-    from swarm.runtime.launcher import open_swarm
+    from swarm.config import loader as scn
+    from swarm.config.types import Scenario
+    from swarm.drivers.runtime.launcher import open_swarm
 
-    if isinstance(scenario_or_path, scn.Scenario):
-        sc = scenario_or_path.with_overrides(*overrides)
+    if isinstance(scenario_or_path, Scenario):
+        sc = scn.with_overrides(scenario_or_path, *overrides)
     else:
         sc = scn.load(None if scenario_or_path is None else os.fspath(scenario_or_path), overrides)
     folder = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="swarm-test-"))
@@ -176,7 +179,7 @@ def swarm_factory(tmp_path: Path) -> Callable[..., contextlib.AbstractAsyncConte
         scenario_or_path: Scenario | str | os.PathLike[str] | None = None,
         *overrides: str,
         out: str | os.PathLike[str] | None = None,
-        mode: str = "lockstep",
+        mode: TimeMode = "lockstep",
     ) -> contextlib.AbstractAsyncContextManager[LiveSwarm]:
         folder = out if out is not None else tmp_path / f"swarm-{next(counter)}"
         return launch_swarm(scenario_or_path, *overrides, out=folder, mode=mode)

@@ -12,10 +12,10 @@ from typing import Any, Callable
 import msgpack
 import numpy as np
 
-from agents.records import Command, Gimbal, ObsRecord, Pose, RadioBundle
-from swarm import keys, wire
-from swarm.bus import Bus
-from swarm.recorder import AgentReport
+from swarm.bus.base import Bus
+from swarm.protocol import keys, wire
+from swarm.protocol.messages import AgentReport, CmdMessage, FinalMessage
+from swarm.protocol.records import Command, Gimbal, ObsRecord, Pose, RadioBundle
 
 DROPPED_RE = re.compile(r"dropped a bad (\w+) message \((\w+)\)")
 NOT_COMPARED = ("wall_time_s", "runtime", "bad_input")
@@ -59,13 +59,13 @@ def radio_bundle(sender: str, step: int) -> RadioBundle:
     return RadioBundle(sender, step, Pose(900.0, 800.0, 120.0, 0.3), "global_search", (rec,))
 
 
-def cmd_message(uav: str, step: int) -> wire.CmdMessage:
+def cmd_message(uav: str, step: int) -> CmdMessage:
     report = AgentReport(uav, step, "global_search", (("t1", 905.0, 812.0, 3.0),), "0" * 8, 0.5)
-    return wire.CmdMessage(Command(uav, step, 1.0, 0.2, 0.3), report)
+    return CmdMessage(Command(uav, step, 1.0, 0.2, 0.3), report)
 
 
-def final_message(uav: str, step: int) -> wire.FinalMessage:
-    return wire.FinalMessage(uav, step, np.full((4, 4), 0.5), {"obs/stale": 1000}, {"radio_latency_n": 1.0})
+def final_message(uav: str, step: int) -> FinalMessage:
+    return FinalMessage(uav, step, np.full((4, 4), 0.5), {"obs/stale": 1000}, {"radio_latency_n": 1.0})
 
 
 # ------------------------------------------------------------ injection
@@ -117,7 +117,8 @@ class Injector:
         try:
             wire.decode(kind, payload)
         except wire.WireError as e:
-            assert e.cause == cause, (key, cause, e)
+            if e.cause != cause:
+                raise AssertionError(f"the {cause} message for {key} is rejected as {e.cause}: {e}") from e
         else:
             raise AssertionError(f"the {cause} message for {key} decodes")
 

@@ -10,7 +10,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from swarm.scenario import Scenario
+from swarm.config.types import Scenario
 from swarm.sweep.runner import execute_inproc
 
 

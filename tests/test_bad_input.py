@@ -25,14 +25,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import helpers_runtime as h
 import numpy as np
 import pytest
 
-import helpers_runtime as h
-from swarm import scenario as scn
-from swarm import wire
-from swarm.runtime.launcher import open_swarm
-from swarm.zenoh_bus import ZenohBus, make_config
+from swarm.bus.zenoh_bus import ZenohBus, make_config
+from swarm.config import loader as scn
+from swarm.config.types import Scenario
+from swarm.drivers.runtime.launcher import open_swarm
+from swarm.protocol import wire
 
 # 600 steps of 0.3 s: a round takes well under 0.1 s, the run over 2 s, so the
 # last round lands long before the end even on a loaded machine (with 200
@@ -111,12 +112,12 @@ def _inject_round(inj: h.Injector, r: int, step: int) -> None:
     inj.send("final", "uav-1", wire.encode_final(h.final_message("uav-2", step)), "spoofed")
 
 
-async def _clean_run(sc: scn.Scenario, out: Path) -> None:
+async def _clean_run(sc: Scenario, out: Path) -> None:
     async with open_swarm(sc, out, "lockstep") as live:
         await live.wait_finished(120)
 
 
-async def _dirty_run(sc: scn.Scenario, out: Path) -> tuple[h.Injector, list[int]]:
+async def _dirty_run(sc: Scenario, out: Path) -> tuple[h.Injector, list[int]]:
     steps_seen = []
     async with open_swarm(sc, out, "lockstep") as live:
         bus = ZenohBus.open(make_config("client", connect=[live.endpoint]))

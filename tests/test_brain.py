@@ -8,8 +8,8 @@ import numpy as np
 
 from agents.belief import Belief, BeliefModel
 from agents.brain import AgentBrain
-from agents.records import Gimbal, ObsRecord, Pose, RadioBundle
-from swarm import scenario as scn
+from swarm.config import loader as scn
+from swarm.protocol.records import Gimbal, ObsRecord, Pose, RadioBundle
 
 SC = scn.load(None)
 DOWN = Gimbal(0.0, 0.0)

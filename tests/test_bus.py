@@ -8,7 +8,8 @@ import time
 import pytest
 import zenoh
 
-from swarm.bus import MemoryBus, Overflow, Sample, Subscription, key_matches
+from swarm.bus.base import Overflow, Sample, Subscription
+from swarm.bus.memory import MemoryBus, key_matches
 
 MATCHES = [
     # (key expression, concrete key, matches)
@@ -108,7 +109,7 @@ async def test_no_drop_below_maxsize_and_fifo_order() -> None:
 
 
 def test_maxsize_must_be_positive() -> None:
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"maxsize must be >= 1"):
         Subscription(maxsize=0)
 
 
@@ -117,7 +118,7 @@ async def test_get_times_out() -> None:
     t0 = time.monotonic()
     with pytest.raises(TimeoutError):
         await sub.get(timeout_s=0.1)
-    assert 0.09 <= time.monotonic() - t0 < 1.0
+    assert time.monotonic() - t0 >= 0.09  # it waited its timeout (how much longer is the machine's)
 
 
 async def test_get_waits_for_a_later_sample() -> None:

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from swarm.bench.transcription import transcription_footprint_update
 from swarm.core.camera import (
     CameraPose,
     footprint_cells,
@@ -18,7 +19,6 @@ from swarm.core.camera import (
 )
 from swarm.core.grid import Grid
 from swarm.core.probmap import bayes_no_detection
-from swarm.core.probmap_reference import transcription_footprint_update
 
 FOV = math.radians(56.0)  # Table 14.1
 RANGE = 300.0  # Table 14.1

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from swarm import scenario as scn
+from swarm.config import loader as scn
 
 
 def _swarm(*args: str, timeout_s: float = 120) -> subprocess.CompletedProcess[str]:

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import zenoh
 
-from swarm.runtime.launcher import free_port
-from swarm.zenoh_bus import make_config
+from swarm.bus.zenoh_bus import make_config
+from swarm.drivers.runtime.launcher import free_port
 
 DEPLOY = Path(__file__).resolve().parents[1] / "deploy"
 

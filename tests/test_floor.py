@@ -8,7 +8,7 @@ import os
 
 import pytest
 
-from swarm.runtime import floor
+from swarm.bench import floor
 
 
 def _children() -> set[int]:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import ast
 import dataclasses
 import itertools
+import logging
 from collections.abc import Callable
 from fractions import Fraction
 from pathlib import Path
@@ -23,9 +24,11 @@ import pytest
 from agents.belief import Belief, BeliefModel
 from agents.fusion.base import Broadcast, OwnOnly
 from agents.fusion.consensus import Consensus, log_odds, probability
-from agents.records import Gimbal, MapCells, ObsRecord, Pose, RadioBundle
-from swarm import scenario
+from swarm.config import loader as scenario
 from swarm.core import probmap
+from swarm.protocol.records import Gimbal, MapCells, ObsRecord, Pose, RadioBundle
+
+log = logging.getLogger(__name__)
 
 IDS = ("uav-1", "uav-2", "uav-3")
 LANE_Y = {"uav-1": 400.0, "uav-2": 700.0, "uav-3": 1000.0}
@@ -154,7 +157,7 @@ def test_maps_agree_far_more_than_independent_maps(model, records, links, ratio)
     obs = range(1, N_OBS)
     d_cons = np.mean([cons.disagreement(k) for k in obs])
     d_alone = np.mean([alone.disagreement(k) for k in obs])
-    print(f"\n[{links.__name__}] disagreement while observing: consensus {d_cons:.6f}, none {d_alone:.6f}")
+    log.info("[%s] disagreement while observing: consensus %.6f, none %.6f", links.__name__, d_cons, d_alone)
     assert d_cons < ratio * d_alone
     # once nobody observes, the exchange steps shrink the disagreement to ~0
     quiet = [cons.disagreement(k) for k in range(N_OBS, N_OBS + N_QUIET)]
@@ -200,8 +203,8 @@ def test_consensus_stays_away_from_the_oracle(sensor) -> None:
     q_gap = [float(np.abs(q - oracle[k])[evidence].mean()) for q in cons.maps[k]]
     l_gap = [float(np.abs(log_odds(q) - log_odds(oracle[k]))[evidence].mean()) for q in cons.maps[k]]
     whole = [float(np.abs(q - oracle[k]).mean()) for q in cons.maps[k]]
-    print(f"\n[{'/'.join(sensor) or 'default'}] consensus vs oracle on {evidence.sum()} cells with evidence: "
-          f"mean |dq| {np.round(q_gap, 4)}, mean |dL| {np.round(l_gap, 3)}; whole map {np.round(whole, 5)}")
+    log.info("[%s] consensus vs oracle on %d cells with evidence: mean |dq| %s, mean |dL| %s; whole map %s",
+             "/".join(sensor) or "default", evidence.sum(), np.round(q_gap, 4), np.round(l_gap, 3), np.round(whole, 5))
     assert cons.disagreement(k) < 1e-4  # they agree with each other...
     assert min(l_gap) > 0.1  # ...but not with the oracle
     if sensor:
@@ -276,8 +279,8 @@ def test_changed_cells_are_a_small_fraction_of_the_full_map(model, records) -> N
         fs = run.fusions.values()
         mean[cells] = np.mean([f.cells_sent / f.bundles_sent for f in fs])
     size = model.grid.shape[0] * model.grid.shape[1]
-    print(f"\ncells sent per step: changed {mean['changed']:.1f}, full {mean['full']:.1f} "
-          f"(x16 bytes: {16 * mean['changed']:.0f} B vs {16 * mean['full']:.0f} B)")
+    log.info("cells sent per step: changed %.1f, full %.1f (x16 bytes: %.0f B vs %.0f B)",
+             mean["changed"], mean["full"], 16 * mean["changed"], 16 * mean["full"])
     assert mean["full"] == size
     assert mean["changed"] < mean["full"] / 5
 
@@ -324,8 +327,13 @@ def test_averaging_snaps_near_half_to_exactly_half(model) -> None:
     nx = model.grid.nx
     look = ObsRecord("uav-1", 0, 0, Pose(500.0, 400.0, 150.0, 0.0), DOWN, np.empty((0, 2)))
     c, c2 = 20 * nx + 25, 18 * nx + 23  # inside the footprint, with two rings of neighbours
-    cross = lambda i: [i - 1, i + 1, i - nx, i + nx]
-    ring2 = lambda i: {j for n in cross(i) for j in cross(n)}
+
+    def cross(i: int) -> list[int]:
+        return [i - 1, i + 1, i - nx, i + nx]
+
+    def ring2(i: int) -> set[int]:
+        return {j for n in cross(i) for j in cross(n)}
+
     assert ring2(c) | ring2(c2) <= set(model.footprint(look).tolist()) and c not in ring2(c2)
     f = Consensus(model, "uav-1", ("uav-1", "uav-2"))  # w = 1/2 each
     f.observe(0, look)
@@ -411,11 +419,11 @@ def test_malformed_cells_are_rejected_not_applied(model) -> None:
 
 def test_bad_arguments() -> None:
     m = make_model()
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"cells must be one of \(.*\), got 'some'"):
         Consensus(m, "uav-1", IDS, cells="some")
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"weight must be one of \(.*\), got 'uniform'"):
         Consensus(m, "uav-1", IDS, weight="uniform")
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"full_every must be >= 1, got 0"):
         Consensus(m, "uav-1", IDS, full_every=0)
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from swarm import scenario as scn
-from swarm.lockstep import run_inproc
+from swarm.config import loader as scn
+from swarm.drivers.lockstep import run_inproc
 
 
 def _metrics(strategy: str, *overrides: str) -> dict:

@@ -13,13 +13,12 @@ import numpy as np
 import pytest
 
 from agents.belief import Belief, BeliefModel
-from agents.brain import own_record
 from agents.fusion.checkpoints import Checkpoints
 from agents.fusion.replay import Replay, fold
 from agents.fusion.sizes import bundle_size, record_size
-from agents.records import Gimbal, ObsRecord, Pose, RadioBundle
-from swarm import scenario as scn
-from swarm import wire
+from swarm.config import loader as scn
+from swarm.protocol import wire
+from swarm.protocol.records import Gimbal, ObsRecord, Pose, RadioBundle, own_record
 
 IDS = ["uav-1", "uav-2", "uav-3"]
 SC = scn.load(
@@ -502,9 +501,9 @@ def test_poses_are_the_newest_known() -> None:
 def test_observe_rejects_a_foreign_record() -> None:
     recs = straight_records(2)
     f = Replay(MODEL, "uav-1", IDS)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"own record \('uav-2', step 0\) is not 'uav-1''s of step 0"):
         f.observe(0, recs["uav-2"][0])
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"own record \('uav-1', step 0\) is not 'uav-1''s of step 1"):
         f.observe(1, recs["uav-1"][0])
 
 

@@ -8,11 +8,11 @@ import shutil
 
 import numpy as np
 import pytest
+from test_probmap import _where_formula
 
 from swarm.core import kernels
 from swarm.core.grid import Grid
 from swarm.core.probmap import G_RIM, imprint_values
-from test_probmap import _where_formula
 
 NUMPY_IMPL = type("NumpyKernels", (), {k: staticmethod(f) for k, f in kernels.NUMPY.items()})
 IMPLS = {"numpy": NUMPY_IMPL} | ({"compiled": kernels._kernels} if kernels.COMPILED else {})
@@ -114,9 +114,9 @@ def test_imprint_kernels_equal_numpy(impl: str, monkeypatch: pytest.MonkeyPatch)
 
 @pytest.mark.skipif(not kernels.COMPILED, reason="the compiled kernels are not built (no C compiler)")
 def test_a_mission_on_the_numpy_kernels_gives_the_compiled_ones_bits(monkeypatch: pytest.MonkeyPatch) -> None:
-    from swarm import scenario as scn
+    from swarm.config import loader as scn
     from swarm.core import kalman
-    from swarm.lockstep import run_inproc
+    from swarm.drivers.lockstep import run_inproc
 
     sc = scn.load(None, ["network.loss=0.3"])  # the whole default mission: it tracks from step ~400
 

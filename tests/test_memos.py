@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from agents.belief import BeliefModel
-from swarm import scenario as scn
+from swarm.config import loader as scn
 from swarm.core import probmap
 from swarm.core.rng import rng_for
-from swarm.lockstep import run_inproc
+from swarm.drivers.lockstep import run_inproc
 
 
 def test_memoised_imprint_equals_the_direct_one() -> None:

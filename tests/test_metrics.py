@@ -64,7 +64,7 @@ def test_gospa_empty_sets() -> None:
 
 
 def test_gospa_rejects_alpha_above_two() -> None:
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"GOSPA needs 0 < alpha <= 2, got 3\.0"):
         gospa(EST, TRUTH, alpha=3.0)
 
 
@@ -83,7 +83,7 @@ def test_entropy_of_quarter_matches_formula() -> None:
 
 
 def test_entropy_rejects_non_probabilities() -> None:
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"cell probabilities must lie in \[0, 1\]"):
         binary_entropy_bits(np.array([1.5]))
 
 
@@ -91,5 +91,5 @@ def test_mean_abs_difference() -> None:
     a = np.array([[0.5, 0.0], [1.0, 0.25]])
     b = np.array([[0.5, 1.0], [0.0, 0.75]])
     assert mean_abs_difference(a, b) == pytest.approx((0 + 1 + 1 + 0.5) / 4)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"shapes differ: \(2, 2\) vs \(1, 2\)"):
         mean_abs_difference(a, b[:1])

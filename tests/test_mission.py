@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from swarm import scenario as scn
-from swarm.lockstep import run_inproc
+from swarm.config import loader as scn
+from swarm.drivers.lockstep import run_inproc
 
 
 def _summary(*overrides: str) -> dict:

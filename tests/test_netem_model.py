@@ -11,16 +11,14 @@ from scipy import stats
 
 from netem.model import (
     CAUSES,
-    PROFILES,
     Decision,
     LinkCounters,
     LinkModel,
-    LinkParams,
     NetemConfig,
-    Outage,
-    Partition,
     steps_for,
 )
+from netem.profiles import PROFILES
+from swarm.config.links import LinkParams, Outage, Partition
 
 Z999 = stats.norm.ppf(0.9995)  # two-sided 99.9 %
 
@@ -293,10 +291,12 @@ def test_decide_is_idempotent_and_seq_ordered() -> None:
     assert model.decide(*message("uav-1", "uav-2", 5)) == first
     assert model.counters.totals()["sent"] == 1
     model.decide(*message("uav-1", "uav-2", 6))
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"uav-1->uav-2: seq 4 after 6"):
         model.decide(*message("uav-1", "uav-2", 4))
-    with pytest.raises(ValueError):  # the sender's bucket has moved past seq 4 as well
-        model.decide(*message("uav-1", "uav-4", 4))
+    # a new link (uav-4 is not in UAVS: message() cannot place it) shares uav-1's bucket, which has moved past seq 4
+    _, _, seq, t_s, size_bytes, distance_m = message("uav-1", "uav-2", 4)
+    with pytest.raises(ValueError, match=r"bucket at seq 6: seq 4 missed or older than"):
+        model.decide("uav-1", "uav-4", seq, t_s, size_bytes, distance_m)
     assert model.counters.totals()["sent"] == 2
 
 
@@ -316,11 +316,11 @@ def test_link_overrides_apply_to_both_directions() -> None:
     cfg = NetemConfig(seed=0, default=LinkParams(), links={("a", "b"): PROFILES["lossy"]})
     assert cfg.params("a", "b") is cfg.params("b", "a") is PROFILES["lossy"]
     assert cfg.params("a", "c") == LinkParams() and not cfg.ideal
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"link keys are sorted pairs of distinct names, not \('b', 'a'\)"):
         NetemConfig(seed=0, default=LinkParams(), links={("b", "a"): LinkParams()})
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"probabilities in \[0, 1\], .*\bloss=1\.5\b"):
         LinkParams(loss=1.5)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"jitter in \(.*\): .*\bjitter='pareto'"):
         LinkParams(jitter="pareto")
 
 

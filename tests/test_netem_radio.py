@@ -8,12 +8,11 @@ import numpy as np
 import pytest
 
 from agents.brain import AgentBrain
-from agents.records import Gimbal, ObsRecord, Pose, RadioBundle
-from netem.config import netem_config
-from netem.model import PROFILES
-from netem.radio import NetemRadio
-from swarm import scenario as scn
-from swarm.lockstep import run_inproc
+from netem.profiles import PROFILES, netem_config
+from swarm.config import loader as scn
+from swarm.drivers.lockstep import run_inproc
+from swarm.drivers.radio import NetemRadio
+from swarm.protocol.records import Gimbal, ObsRecord, Pose, RadioBundle
 
 
 def _comm(*overrides: str) -> dict:

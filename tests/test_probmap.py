@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from swarm.bench.transcription import transcription_bayes, transcription_propagate
 from swarm.core.grid import Grid
 from swarm.core.metrics import binary_entropy_bits as entropy_bits
 from swarm.core.probmap import (
@@ -18,7 +19,6 @@ from swarm.core.probmap import (
     p_unit,
     propagate,
 )
-from swarm.core.probmap_reference import transcription_bayes, transcription_propagate
 
 CHAPTER = Propagation.for_mission(10.0, 0.3, 20.0)  # V_max, Ts, l of section 14.5
 
@@ -364,5 +364,5 @@ def test_new_map_and_entropy() -> None:
 
 def test_non_contiguous_map_is_rejected() -> None:
     q = np.full((6, 6), 0.5)[:, ::2]
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"the map must be a 2-D C-contiguous float64 array"):
         propagate(q, CHAPTER)

@@ -3,16 +3,13 @@
 from __future__ import annotations
 
 import ast
-from pathlib import Path
 
 import pytest
+from helpers_imports import ROOT, closure, modules
 
-ROOT = Path(__file__).resolve().parents[1]
-PURE = sorted(
-    [*ROOT.glob("swarm/core/*.py"), *ROOT.glob("netem/*.py"), *ROOT.glob("agents/fusion/*.py")]
-    + [ROOT / "agents" / n for n in ("records.py", "belief.py", "brain.py", "world_model.py")]
-    + [ROOT / "swarm" / "recorder.py"]
-)
+PURE_RINGS = ("swarm.core", "swarm.protocol", "swarm.world", "agents", "netem")
+# the pure rings and every project module they import, transitively
+PURE = sorted(closure({m for m in modules() if any(m == r or m.startswith(r + ".") for r in PURE_RINGS)}))
 FORBIDDEN_MODULES = {"asyncio", "zenoh", "time", "random", "socket", "threading", "subprocess", "datetime"}
 FORBIDDEN_CALLS = {"open", "print", "input"}
 FORBIDDEN_NUMPY_RANDOM = {"seed", "rand", "randn", "random", "randint", "normal", "uniform", "choice", "shuffle"}
@@ -47,15 +44,17 @@ def _bad_calls(tree: ast.AST) -> list[str]:
     return bad
 
 
-def test_the_pure_set_is_not_empty() -> None:
-    assert len(PURE) >= 10
+def test_the_pure_set_follows_imports_out_of_the_rings() -> None:
+    assert len(PURE) >= 30
+    assert {"swarm.config.types", "swarm.config.links", "swarm.core.kernels"} <= set(PURE)
 
 
-@pytest.mark.parametrize("path", PURE, ids=lambda p: str(p.relative_to(ROOT)))
-def test_pure_module_has_no_io(path: Path) -> None:
+@pytest.mark.parametrize("module", PURE)
+def test_pure_module_has_no_io(module: str) -> None:
+    path = modules()[module]
     tree = ast.parse(path.read_text(), filename=str(path))
-    assert not (_imports(tree) & FORBIDDEN_MODULES), f"{path.name} imports {_imports(tree) & FORBIDDEN_MODULES}"
-    assert not _bad_calls(tree), f"{path.name} calls {_bad_calls(tree)}"
+    assert not (_imports(tree) & FORBIDDEN_MODULES), f"{module} imports {_imports(tree) & FORBIDDEN_MODULES}"
+    assert not _bad_calls(tree), f"{module} calls {_bad_calls(tree)}"
 
 
 def test_the_checker_catches_a_violation() -> None:
@@ -72,7 +71,7 @@ def test_process_start_skips_heavy_imports_it_does_not_need() -> None:
     import sys
 
     code = (
-        "import sys, swarm.cli, swarm.runtime.run, swarm.runtime.world_proc, swarm.runtime.agent_proc;"
+        "import sys, swarm.cli, swarm.drivers.runtime.run, swarm.drivers.runtime.world_proc, swarm.drivers.runtime.agent_proc;"
         "print(sorted(m for m in ('filterpy', 'scipy.ndimage', 'scipy.stats', 'matplotlib') if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)

@@ -10,11 +10,11 @@ import pytest
 
 from agents.brain import AgentBrain
 from agents.fusion.replay import Replay, fold
-from agents.records import ObsRecord
-from netem.config import netem_config
-from netem.radio import NetemRadio
-from swarm import scenario as scn
-from swarm.lockstep import run_inproc
+from netem.profiles import netem_config
+from swarm.config import loader as scn
+from swarm.drivers.lockstep import run_inproc
+from swarm.drivers.radio import NetemRadio
+from swarm.protocol.records import ObsRecord
 
 # loss 0.3, delays of 1 to 20 steps (uniform jitter of 6 s at 0.3 s a step:
 # reordering), duplicates, and the two UAVs cut off from each other for 30 s
@@ -47,7 +47,7 @@ def hostile_run():
     checks: list[tuple[int, str, bool, int]] = []  # step, uav, belief == fold, records of earlier steps missing
 
     def watch(k: int, brains: Mapping[str, AgentBrain]) -> None:
-        for uid, f in fusions(brains).items():
+        for f in fusions(brains).values():
             own = f._own
             assert own is not None and own.step == k
             records[(own.origin, own.seq)] = own

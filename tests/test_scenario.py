@@ -10,8 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarm import scenario as sc
-from swarm.scenario import ScenarioError, SearchArea
+from swarm.config import loader as sc
+from swarm.config.schema import ScenarioError
+from swarm.config.types import CameraSpec, SearchArea
 
 
 def write(tmp_path: Path, text: str) -> str:
@@ -83,7 +84,7 @@ camera = { range_m = 250 }
     assert [u.id for u in s.uavs] == ["solo"]  # array of tables replaced whole
     solo = s.uavs[0]
     assert (solo.altitude_m, solo.speed_mps) == (120.0, 20.0)  # item key beats the default
-    assert solo.camera == sc.CameraSpec(fov_deg=60.0, range_m=250.0, slew_dps=150.0, max_tilt_deg=70.0)
+    assert solo.camera == CameraSpec(fov_deg=60.0, range_m=250.0, slew_dps=150.0, max_tilt_deg=70.0)
     assert len(s.targets) == 3  # not in the file: the default's
 
 
@@ -128,7 +129,7 @@ def test_apply_override_parses_toml_values_else_bare_strings() -> None:
 
 def test_with_overrides() -> None:
     s = sc.load()
-    t = s.with_overrides("seed=7", "uavs[1].heading_deg=90")
+    t = sc.with_overrides(s, "seed=7", "uavs[1].heading_deg=90")
     assert (t.seed, t.uavs[1].heading_deg) == (7, 90.0)
     assert t.uavs[0] == s.uavs[0] and t.mission == s.mission
 

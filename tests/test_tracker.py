@@ -297,9 +297,10 @@ def test_copy_is_deep() -> None:
     state = confirmed_track_at(tracker)
     x_before, P_before = np.array(state.tracks[0].x), np.array(state.tracks[0].P)
     clone = state.copy()
-    with pytest.raises(ValueError):  # the tracker's x and P are read-only values, shared by copies
+    # the tracker's x and P are read-only values, shared by copies
+    with pytest.raises(ValueError, match=r"assignment destination is read-only"):
         clone.tracks[0].x[0] += 5.0
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"assignment destination is read-only"):
         clone.tracks[0].P[1, 1] = -1.0
     clone.tracks[0].x = clone.tracks[0].x + 5.0  # replaced, as the tracker does
     clone.tracks[0].hits = 99
@@ -320,9 +321,9 @@ def test_copy_is_deep() -> None:
 def test_update_requires_tracks_at_the_step() -> None:
     tracker = Tracker(PARAMS)
     state = confirmed_track_at(tracker)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"track \S+ is at step 2, not 3"):
         tracker.update(state, 3, np.array([[100.0, 200.0]]), "u1")
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"track \S+ is at step 2 > 1"):
         tracker.predict_to(state, 1)  # no going back
 
 

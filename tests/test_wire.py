@@ -1,21 +1,29 @@
 """The wire codec: every kind survives the trip bit for bit, and every kind of
-garbage is refused with the right :class:`~swarm.wire.WireError` cause."""
+garbage is refused with the right :class:`~swarm.protocol.wire.WireError` cause."""
 
 from __future__ import annotations
 
 import math
 import struct
-import zlib
 import time
+import zlib
 from typing import Any, Callable
 
 import msgpack
 import numpy as np
 import pytest
 
-from agents.records import Command, Gimbal, MapCells, ObsRecord, Pose, RadioBundle
-from swarm import wire
-from swarm.recorder import AgentReport
+from swarm.config.vocab import MODES
+from swarm.protocol import wire
+from swarm.protocol.messages import AgentReport, CmdMessage, CtlMessage, FinalMessage, ObsMessage
+from swarm.protocol.records import (
+    Command,
+    Gimbal,
+    MapCells,
+    ObsRecord,
+    Pose,
+    RadioBundle,
+)
 
 RNG = np.random.default_rng(20240613)
 AWKWARD = [0.1 + 0.2, 1e-300, -0.0, 5e-324, -1.7976931348623157e308, 1 / 3, *RNG.normal(0, 1e3, 8).tolist()]
@@ -50,14 +58,14 @@ def detections(n: int) -> np.ndarray:
     return np.array([[0.1 + 0.2, -0.0], [1e-300, RNG.normal()], [RNG.uniform(-1e6, 1e6), 5e-324]][:n])
 
 
-def obs_msg(n_det: int = 3) -> wire.ObsMessage:
-    return wire.ObsMessage("uav-1", 7, pose(0), gimbal(0), detections(n_det), ("uav-1", "uav-2"))
+def obs_msg(n_det: int = 3) -> ObsMessage:
+    return ObsMessage("uav-1", 7, pose(0), gimbal(0), detections(n_det), ("uav-1", "uav-2"))
 
 
-def cmd_msg() -> wire.CmdMessage:
+def cmd_msg() -> CmdMessage:
     tracks = (("t1", 0.1 + 0.2, -0.0, 1e-300), ("t9", awkward(7), awkward(8), awkward(9)))
     report = AgentReport("uav-2", 11, "target_tracking", tracks, "ab" * 4, 0.1 + 0.2)
-    return wire.CmdMessage(Command("uav-2", 11, 0.1 + 0.2, -0.0, 1e-300), report)
+    return CmdMessage(Command("uav-2", 11, 0.1 + 0.2, -0.0, 1e-300), report)
 
 
 def record(origin: str, seq: int, n_det: int) -> ObsRecord:
@@ -68,10 +76,10 @@ def radio_bundle() -> RadioBundle:
     return RadioBundle("uav-1", 12, pose(3), "global_search", (record("uav-1", 0, 0), record("uav-2", 1, 3)))
 
 
-def final_msg() -> wire.FinalMessage:
+def final_msg() -> FinalMessage:
     q = RNG.uniform(0, 1, (7, 5))
     q[0, 0], q[0, 1], q[0, 2] = 0.1 + 0.2, 1e-300, -0.0
-    return wire.FinalMessage("uav-2", 80, q, {"radio/undecodable": 3, "obs/stale": 1}, {"radio_latency_n": 79.0, "p": 0.1 + 0.2})
+    return FinalMessage("uav-2", 80, q, {"radio/undecodable": 3, "obs/stale": 1}, {"radio_latency_n": 79.0, "p": 0.1 + 0.2})
 
 
 # ------------------------------------------------------------ round trips
@@ -95,7 +103,7 @@ def assert_detections(a: np.ndarray, b: np.ndarray) -> None:
 def test_obs_round_trip(n_det: int) -> None:
     m = obs_msg(n_det)
     got = wire.decode("obs", wire.encode_obs(m))
-    assert isinstance(got, wire.ObsMessage)
+    assert isinstance(got, ObsMessage)
     assert (got.uav, got.step, got.live) == (m.uav, m.step, m.live)
     assert_pose(got.pose, m.pose)
     assert_gimbal(got.gimbal, m.gimbal)
@@ -139,7 +147,7 @@ def test_radio_without_a_sent_time_decodes_as_zero() -> None:
 
 
 def test_ctl_round_trip() -> None:
-    m = wire.CtlMessage("stop", 80, "done")
+    m = CtlMessage("stop", 80, "done")
     assert wire.decode("ctl", wire.encode_ctl(m)) == m
 
 
@@ -155,7 +163,7 @@ def test_final_round_trip() -> None:
 
 def test_a_10_mb_final_map_is_not_oversize() -> None:
     """The final map may be larger than the other kinds' 1 MiB limit."""
-    m = wire.FinalMessage("uav-1", 3, RNG.uniform(0, 1, (1000, 1250)), {}, {})  # random: compresses little
+    m = FinalMessage("uav-1", 3, RNG.uniform(0, 1, (1000, 1250)), {}, {})  # random: compresses little
     payload = wire.encode_final(m)
     assert len(payload) > 8_000_000 > wire.MAX_BYTES
     assert wire.decode("final", payload).q.tobytes() == m.q.tobytes()
@@ -217,7 +225,7 @@ def _poisoned_record(i: int, at: int, x: float) -> Callable[[dict[str, Any]], No
 
 def own_radio_bundle() -> RadioBundle:
     """A brain's bundle: its own float32-exact record of the step first, at the bundle's pose."""
-    from agents.brain import own_record
+    from swarm.protocol.records import own_record
 
     own = own_record("uav-1", 12, Pose(1234.5678, 987.654321, 150.0, 0.1 + 0.2), Gimbal(0.3, -0.7), detections(2))
     return RadioBundle("uav-1", 12, own.pose, "target_tracking", (own, record("uav-2", 1, 3)), (("uav-2", 1),))
@@ -227,7 +235,7 @@ OBS = wire.encode_obs(obs_msg(3))
 OWN_RADIO = wire.encode_radio(own_radio_bundle())
 CMD = wire.encode_cmd(cmd_msg())
 RADIO = wire.encode_radio(radio_bundle(), 1.5)
-CTL = wire.encode_ctl(wire.CtlMessage("stop", 3, "why not"))
+CTL = wire.encode_ctl(CtlMessage("stop", 3, "why not"))
 FINAL = wire.encode_final(final_msg())
 VALID = {"obs": OBS, "cmd": CMD, "radio": RADIO, "ctl": CTL, "final": FINAL, "progress": wire.encode_progress(PROGRESS_BODY)}
 RANDOM = [np.random.default_rng(seed).bytes(n) for seed, n in [(1, 1), (2, 17), (3, 300), (4, 4096)]]
@@ -362,8 +370,8 @@ def test_a_brains_bundle_travels_small_and_whole() -> None:
 
 @pytest.mark.parametrize("n_det", [0, 1, 40])
 def test_the_replay_size_estimate_bounds_the_wire_size(n_det: int) -> None:
-    from agents.brain import own_record
     from agents.fusion.sizes import bundle_size
+    from swarm.protocol.records import own_record
 
     recs = [own_record(f"uav-{i}", 300 + i, Pose(*RNG.uniform(0, 2000, 4)), Gimbal(*RNG.uniform(-1, 1, 2)),
                        RNG.uniform(0, 2000, (n_det, 2))) for i in range(3)]
@@ -374,7 +382,7 @@ def test_the_replay_size_estimate_bounds_the_wire_size(n_det: int) -> None:
 
 
 def test_a_pose_alone_travels_as_float32_when_exact() -> None:
-    from agents.brain import own_record
+    from swarm.protocol.records import own_record
 
     own = own_record("uav-1", 12, Pose(1234.5678, 987.654321, 150.0, 0.1 + 0.2), Gimbal(0.0, 0.0), detections(0))
     alone = RadioBundle("uav-1", 12, own.pose, "global_search", ())
@@ -383,10 +391,18 @@ def test_a_pose_alone_travels_as_float32_when_exact() -> None:
     assert_pose(wire.decode("radio", payload)[0].pose, own.pose)
 
 
-def test_a_mode_outside_the_list_travels_as_text() -> None:
-    b = radio_bundle()
-    odd = RadioBundle(b.sender, b.step, b.pose, "landing", b.records)
-    assert wire.decode("radio", wire.encode_radio(odd))[0].mode == "landing"
+def test_a_mode_travels_as_its_number_and_is_read_by_name_too() -> None:
+    payload = wire.encode_radio(radio_bundle())
+    assert msgpack.unpackb(payload)["m"] == MODES.index("global_search")
+    by_name = mutate(payload, setitem(("m",), "target_tracking"))
+    assert wire.decode("radio", by_name)[0].mode == "target_tracking"
+
+
+@pytest.mark.parametrize("mode", ["landing", 7, -1, True])
+def test_a_mode_outside_the_vocabulary_is_refused(mode: object) -> None:
+    with pytest.raises(wire.WireError, match="mode") as err:
+        wire.decode("radio", mutate(wire.encode_radio(radio_bundle()), setitem(("m",), mode)))
+    assert err.value.cause == "schema"
 
 
 def test_the_mutations_start_from_valid_messages() -> None:
@@ -468,7 +484,7 @@ def test_an_infinite_bad_input_count_in_a_final_is_schema() -> None:
 def test_the_finite_check_is_on_values_not_on_their_spelling() -> None:
     """Huge but finite values are fine; only NaN and infinities are nonfinite."""
     p = Pose(1.7976931348623157e308, -1.7976931348623157e308, 5e-324, -0.0)
-    got = wire.decode("obs", wire.encode_obs(wire.ObsMessage("u", 0, p, Gimbal(0.0, 0.0), np.zeros((0, 2)), ())))
+    got = wire.decode("obs", wire.encode_obs(ObsMessage("u", 0, p, Gimbal(0.0, 0.0), np.zeros((0, 2)), ())))
     assert_pose(got.pose, p)
     assert math.isfinite(got.pose.x_m)
 
@@ -494,6 +510,6 @@ def test_a_report_carries_its_map_on_metric_steps() -> None:
     q = np.full((76, 128), 0.5)
     q[3, 4] = 0.1 + 0.2
     report = AgentReport("uav-1", 10, "global_search", (), "00000000", 1.0, 412, (100, 200, 30, 0), q)
-    got = wire.decode("cmd", wire.encode_cmd(wire.CmdMessage(Command("uav-1", 10, 0.0, 0.0, 0.0), report)))
+    got = wire.decode("cmd", wire.encode_cmd(CmdMessage(Command("uav-1", 10, 0.0, 0.0, 0.0), report)))
     assert got.report.radio_bytes == 412 and got.report.radio_kinds == (100, 200, 30, 0) and got.report.q is not None
     assert got.report.q.tobytes() == q.tobytes()

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from agents.records import Command
-from agents.world_model import World
-from swarm import scenario as scn
+from swarm.config import loader as scn
+from swarm.protocol.records import Command
+from swarm.world.model import World
 
 
 def _world(*overrides: str) -> World:

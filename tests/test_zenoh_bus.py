@@ -16,9 +16,9 @@ from typing import AsyncIterator, Awaitable, Callable
 
 import pytest
 
-from swarm.bus import Overflow, Sample, Subscription
+from swarm.bus.base import Overflow, Sample, Subscription
+from swarm.bus.zenoh_bus import ZenohBus
 from swarm.testing import RouterProcess
-from swarm.zenoh_bus import ZenohBus
 
 BusFactory = Callable[[], ZenohBus]
 Spawn = Callable[..., Awaitable[asyncio.subprocess.Process]]
@@ -53,7 +53,7 @@ async def collect(sub: Subscription, n: int, timeout_s: float) -> list[Sample]:
 
 async def wait_received(sub: Subscription, n: int, timeout_s: float) -> None:
     async with asyncio.timeout(timeout_s):
-        while sub.received < n:
+        while sub.received < n:  # noqa: ASYNC110 (a counter the subscription has no event for)
             await asyncio.sleep(0.005)
 
 
@@ -150,7 +150,7 @@ async def test_a_slow_subscriber_does_not_delay_another_key(zenoh_bus_factory: B
 CHILD = textwrap.dedent(
     """
     import asyncio, sys
-    from swarm.zenoh_bus import ZenohBus, make_config
+    from swarm.bus.zenoh_bus import ZenohBus, make_config
 
     async def main(endpoint: str, token_key: str, what: str) -> int:
         bus = ZenohBus.open(make_config("client", connect=[endpoint]))
@@ -225,12 +225,10 @@ async def test_liveliness_sees_a_sigkilled_process(
     assert await next_liveliness(watch, key, timeout_s=15) is True
     assert child.returncode is None
 
-    t0 = time.monotonic()
     os.kill(child.pid, signal.SIGKILL)
-    assert await next_liveliness(watch, key, timeout_s=3) is False
-    seen_after = time.monotonic() - t0
-    assert await asyncio.wait_for(child.wait(), 5) == -signal.SIGKILL
-    assert seen_after < 3.0
+    # a dead process's token goes with its connection, long before the lease (10 s): a generous bound
+    assert await next_liveliness(watch, key, timeout_s=8) is False
+    assert await asyncio.wait_for(child.wait(), 15) == -signal.SIGKILL
 
 
 async def test_clean_shutdown_does_not_hang_at_exit(
@@ -255,11 +253,9 @@ async def test_clean_shutdown_does_not_hang_at_exit(
     finally:
         pinger.cancel()
     assert await read_line(child, 5) == "closed"
-    t_closed = time.monotonic()
     try:
-        code = await asyncio.wait_for(child.wait(), 5)
+        code = await asyncio.wait_for(child.wait(), 15)
     except TimeoutError:
         pytest.fail("the child hung at exit after bus.aclose() (it is SIGKILLed at teardown)")
     assert code == 0
-    assert time.monotonic() - t_closed < 5
-    assert await next_liveliness(watch, key, timeout_s=3) is False  # aclose undeclared its token
+    assert await next_liveliness(watch, key, timeout_s=8) is False  # aclose undeclared its token

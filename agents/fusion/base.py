@@ -11,6 +11,11 @@ brain calls, in this order:
 
 ``belief`` is then the UAV's map and tracks at k. ``poses()`` gives the
 newest pose known of every UAV (for repulsion and allocation).
+``prepare(k)``, called after the ingests of step k and before
+``observe(k, ...)``, may fold in ahead what they brought (``replay`` does;
+the others have nothing to do). ``shared_view(k, timeout)`` is the view
+that target groups are assigned from when the strategy keeps one that every
+UAV holding the same records shares (``replay``); None: each UAV's own.
 """
 
 from __future__ import annotations
@@ -18,7 +23,11 @@ from __future__ import annotations
 from typing import Protocol
 
 from agents.belief import Belief, BeliefModel
-from agents.records import ObsRecord, Pose, RadioBundle
+from swarm.config.vocab import UavMode
+from swarm.core.tracker import Track
+from swarm.protocol.records import ObsRecord, Pose, RadioBundle
+
+SharedView = tuple[list[Track], list[tuple[str, Pose]]]  # confirmed tracks; live UAVs, sorted, at their poses
 
 
 class Fusion(Protocol):
@@ -31,10 +40,18 @@ class Fusion(Protocol):
         """Move to ``step`` and fold ``own`` in; the ids of confirmed tracks lost."""
         ...
 
-    def outgoing(self, step: int, pose: Pose, mode: str) -> RadioBundle: ...
+    def outgoing(self, step: int, pose: Pose, mode: UavMode) -> RadioBundle: ...
 
     def poses(self) -> dict[str, tuple[int, Pose]]:
         """UAV id -> (step, pose) of the newest pose known, this UAV's included."""
+        ...
+
+    def prepare(self, step: int) -> None:
+        """Ahead of ``observe(step)``: fold in what the ingests of ``step`` brought, if it can."""
+        ...
+
+    def shared_view(self, step: int, timeout_steps: int) -> SharedView | None:
+        """The assignment's view at ``step``, if the strategy keeps a shared one."""
         ...
 
 
@@ -70,12 +87,18 @@ class Broadcast:
         self._own = own
         return lost
 
-    def outgoing(self, step: int, pose: Pose, mode: str) -> RadioBundle:
+    def outgoing(self, step: int, pose: Pose, mode: UavMode) -> RadioBundle:
         records = (self._own,) if self._own is not None and self._own.step == step else ()
         return RadioBundle(self.id, step, pose, mode, records)
 
     def poses(self) -> dict[str, tuple[int, Pose]]:
         return dict(self._poses)
+
+    def prepare(self, step: int) -> None:
+        return None  # a heard record is applied when it is ingested: nothing left to fold
+
+    def shared_view(self, step: int, timeout_steps: int) -> SharedView | None:
+        return None  # each UAV assigns from its own tracks and the poses it heard
 
     def _note_pose(self, uav: str, step: int, pose: Pose) -> None:
         if step >= self._poses.get(uav, (-1, pose))[0]:
@@ -91,5 +114,5 @@ class OwnOnly(Broadcast):
     def use(self, rec: ObsRecord) -> None:
         return None
 
-    def outgoing(self, step: int, pose: Pose, mode: str) -> RadioBundle:
+    def outgoing(self, step: int, pose: Pose, mode: UavMode) -> RadioBundle:
         return RadioBundle(self.id, step, pose, mode, ())

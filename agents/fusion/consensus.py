@@ -60,8 +60,9 @@ import numpy as np
 
 from agents.belief import BeliefModel
 from agents.fusion.base import Broadcast
-from agents.records import MapCells, ObsRecord, Pose, RadioBundle
+from swarm.config.vocab import UavMode
 from swarm.core import probmap
+from swarm.protocol.records import MapCells, ObsRecord, Pose, RadioBundle
 
 CELLS = ("changed", "full")
 WEIGHTS = ("metropolis", "max_degree")
@@ -199,7 +200,7 @@ class Consensus(Broadcast):
         q[cells] = new
 
     # ---------------------------------------------------------------- send
-    def outgoing(self, step: int, pose: Pose, mode: str) -> RadioBundle:
+    def outgoing(self, step: int, pose: Pose, mode: UavMode) -> RadioBundle:
         records = (self._own,) if self._own is not None and self._own.step == step else ()
         if self._out is not None and self._out[0] == step:
             cells = self._out[1]  # asked twice at one step: the same cells
@@ -220,7 +221,8 @@ class Consensus(Broadcast):
         values = now[idx]
         idx.setflags(write=False)
         values.setflags(write=False)  # bundles are shared by the receivers in process
-        return MapCells(tuple(self.model.grid.shape), idx, values, degree=self.degree)
+        ny, nx = self.model.grid.shape
+        return MapCells((ny, nx), idx, values, degree=self.degree)
 
     # ------------------------------------------------------------ inspect
     def reconstruction(self, peer: str) -> np.ndarray:

@@ -121,11 +121,21 @@ from __future__ import annotations
 import bisect
 from collections.abc import Iterable, Sequence
 
-from agents.belief import Belief, BeliefModel, ImprintKey, advance_map, advance_tracks, map_record, track_record
+from agents.belief import (
+    Belief,
+    BeliefModel,
+    ImprintKey,
+    advance_map,
+    advance_tracks,
+    map_record,
+    track_record,
+)
+from agents.fusion.base import SharedView
 from agents.fusion.checkpoints import Checkpoints
 from agents.fusion.sizes import RECORD_BYTES, header_size, record_size
-from agents.records import ObsRecord, Pose, RadioBundle
+from swarm.config.vocab import UavMode
 from swarm.core.tracker import Track, TrackerState
+from swarm.protocol.records import ObsRecord, Pose, RadioBundle
 
 # checkpoints at every one of the newest DENSE_STEPS steps (fewer if the map is
 # large: at most DENSE_BYTES of them), so that a record d steps late replays
@@ -249,7 +259,7 @@ class Replay:
         self._own = own
         return self.fold_to(step)
 
-    def outgoing(self, step: int, pose: Pose, mode: str) -> RadioBundle:
+    def outgoing(self, step: int, pose: Pose, mode: UavMode) -> RadioBundle:
         digest = self.digest()
         own = self._own if self._own is not None and self._own.step == step else None
         size = header_size(self.id, mode, digest, pose=own is None)
@@ -278,7 +288,7 @@ class Replay:
                 if kinds:  # by need, own records before relays (the origin is their surest holder), oldest first
                     candidates.append((2 * min(kinds) + (origin != self.id), (rec.step, origin, seq), rec))
         picked: list[ObsRecord] = []
-        for _, order, rec in sorted(candidates, key=lambda c: (c[0], c[1])):
+        for _need_rank, _age, rec in sorted(candidates, key=lambda c: (c[0], c[1])):
             if self.budget_bytes - size < RECORD_BYTES + 2:
                 break
             n = record_size(rec)
@@ -384,7 +394,7 @@ class Replay:
         self.belief, self._done = belief, max(start, step)
         return lost
 
-    def shared_view(self, step: int, timeout_steps: int) -> tuple[list[Track], list[tuple[str, Pose]]]:
+    def shared_view(self, step: int, timeout_steps: int) -> SharedView | None:
         """What target groups are assigned to UAVs from, at ``step``: the
         confirmed tracks of the fold at step - 1, and the UAVs with a record
         held of a step in [step - 1 - timeout_steps, step - 1], each at the

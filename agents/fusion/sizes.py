@@ -1,7 +1,7 @@
 """The size of a ``replay`` radio bundle on the wire, estimated without
 encoding it (the bundle is filled up to a byte budget record by record).
 
-The estimate follows :func:`swarm.wire.encode_radio` (msgpack, records as
+The estimate follows :func:`swarm.protocol.wire.encode_radio` (msgpack, records as
 [origin, seq, step, float32 block]) and is exact but for integers, counted
 at 5 bytes (msgpack writes steps and seqs under 2**32 in 1 to 5), and the
 list and bin headers, counted at 3. So it is an upper bound (a realtime
@@ -14,7 +14,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from agents.records import MODES, ObsRecord, RadioBundle
+from swarm.config.vocab import MODES, UavMode
+from swarm.protocol.records import ObsRecord, RadioBundle
 
 INT_BYTES = 5
 RECORD_BYTES = 1 + 2 * INT_BYTES + 3 + 6 * 4  # 38 + origin + detections
@@ -41,7 +42,7 @@ def record_size(rec: ObsRecord) -> int:
     return RECORD_BYTES + _str_bytes(rec.origin) + DETECTION_BYTES * n
 
 
-def header_size(sender: str, mode: str, digest: Sequence[tuple[str, int]], pose: bool = False) -> int:
+def header_size(sender: str, mode: UavMode, digest: Sequence[tuple[str, int]], pose: bool = False) -> int:
     """Estimated bytes of a bundle without its records (``pose``: it carries
     no own record of its step, so its pose travels)."""
     size = BUNDLE_BYTES + _str_bytes(sender) + (1 if mode in MODES else _str_bytes(mode)) + (POSE_BYTES if pose else 0)

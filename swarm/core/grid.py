@@ -10,7 +10,6 @@ The area ``0 <= x <= B_x, 0 <= y <= B_y`` is cut into square cells of side
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass
 from functools import cached_property
 

@@ -68,8 +68,9 @@ def _update(H: np.ndarray, R: np.ndarray, x: np.ndarray, P: np.ndarray, z: np.nd
     return True
 
 
-_c_predict = kernels._kernels.kf_predict if kernels.COMPILED else _predict  # what the filter calls
-_c_update = kernels._kernels.kf_update if kernels.COMPILED else _update
+_lib = kernels._kernels  # what the filter calls: compiled when built, else the numpy versions above
+_c_predict = _lib.kf_predict if _lib is not None else _predict
+_c_update = _lib.kf_update if _lib is not None else _update
 
 
 class Kalman:

@@ -10,7 +10,7 @@ plain IEEE double arithmetic, the same operations on the same operands in
 the same order as the numpy below, with no fused multiply-add
 (``-ffp-contract=off``), so it gives the same bits: ``tests/test_kernels.py``
 checks the two against each other and the cell-by-cell transcriptions of
-:mod:`swarm.core.probmap_reference`. ``exp`` stays numpy's in both (numpy's
+:mod:`swarm.bench.transcription`. ``exp`` stays numpy's in both (numpy's
 SIMD ``exp`` and libm's differ in the last bit), so the imprint is two
 kernels around one ``np.exp``.
 
@@ -26,9 +26,9 @@ from __future__ import annotations
 import numpy as np
 
 try:
-    from swarm.core import _kernels
+    from swarm.core import _kernels as _kernels  # "as": kalman takes its Kalman steps from here too
 except ImportError:  # built without a C compiler: numpy, the same bits
-    _kernels = None
+    _kernels = None  # type: ignore[assignment]
 
 COMPILED = _kernels is not None
 
@@ -80,7 +80,7 @@ def _imprint_rescale(g: np.ndarray, g_rim: float) -> None:
 
 NUMPY = {"law_b": _law_b, "bayes_no_detection": _bayes_no_detection,
          "imprint_exponent": _imprint_exponent, "imprint_rescale": _imprint_rescale}  # for the tests
-law_b = _kernels.law_b if _kernels else _law_b
-bayes_no_detection = _kernels.bayes_no_detection if _kernels else _bayes_no_detection
-imprint_exponent = _kernels.imprint_exponent if _kernels else _imprint_exponent
-imprint_rescale = _kernels.imprint_rescale if _kernels else _imprint_rescale
+law_b = _kernels.law_b if _kernels is not None else _law_b
+bayes_no_detection = _kernels.bayes_no_detection if _kernels is not None else _bayes_no_detection
+imprint_exponent = _kernels.imprint_exponent if _kernels is not None else _imprint_exponent
+imprint_rescale = _kernels.imprint_rescale if _kernels is not None else _imprint_rescale

@@ -12,7 +12,7 @@ state. Law B's step, the Bayes update and the imprint's arithmetic are
 compiled kernels (:mod:`swarm.core.kernels`) that do numpy's operations in
 numpy's order, so they give the bits of the vectorised numpy they replaced.
 A direct cell-by-cell transcription lives in
-:mod:`swarm.core.probmap_reference`.
+:mod:`swarm.bench.transcription`.
 """
 
 from __future__ import annotations
@@ -98,7 +98,9 @@ def propagate(q: np.ndarray, prop: Propagation) -> None:
 
 def _propagate_a(q: np.ndarray, prop: Propagation) -> None:
     """Law A: every cell within R_sp of a 0.5 cell becomes 0.5."""
-    from scipy import ndimage  # here: only law A needs it, and it costs 0.2 s at every process start
+    from scipy import (
+        ndimage,  # here: only law A needs it, and it costs 0.2 s at every process start
+    )
 
     reached = ndimage.binary_dilation(q == UNKNOWN, structure=prop.structure())
     q[reached] = UNKNOWN  # eq. 14.2

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
-from swarm.outputs import write_json_atomic
+from swarm.config.vocab import Runner
+from swarm.outputs.run_folder import write_json_atomic
 from swarm.sweep.backends import run_dask, run_local
 from swarm.sweep.jobs import Job, build_jobs
 from swarm.sweep.progress import Progress
@@ -34,7 +35,7 @@ class Options:
 
     out: str | None = None
     jobs: int | None = None
-    runner: str = "inproc"
+    runner: Runner = "inproc"
     scheduler: str | None = None
     execute: str | None = None  # "module:function" run instead of the runner's mission
     plots: bool = True
@@ -51,7 +52,7 @@ class Outcome:
     plots: int
 
 
-def default_jobs(runner: str) -> int:
+def default_jobs(runner: Runner) -> int:
     """All cores in process; one swarm at a time over Zenoh (each is several processes)."""
     return (os.cpu_count() or 1) if runner == "inproc" else 1
 

@@ -19,16 +19,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from swarm import scenario as scn
+from swarm.config import loader as scn
+from swarm.config.schema import ScenarioError
+from swarm.config.types import Scenario
+from swarm.config.vocab import RUNNERS, Runner
 from swarm.sweep.spec import Sweep, SweepError
 
-RUNNERS = ("inproc", "zenoh")
-DEFAULT_EXECUTE = {
+DEFAULT_EXECUTE: dict[Runner, str] = {
     "inproc": "swarm.sweep.runner:execute_inproc",
     "zenoh": "swarm.sweep.runner:execute_zenoh",
 }
 
-Execute = Callable[[scn.Scenario, Path | None], dict[str, Any]]
+Execute = Callable[[Scenario, Path | None], dict[str, Any]]
 
 
 @dataclass(frozen=True)
@@ -39,8 +41,8 @@ class Job:
     index: int  # the point's index in the sweep
     point: dict[str, Any]  # swept key -> value
     seed: int
-    runner: str
-    scenario: scn.Scenario
+    runner: Runner
+    scenario: Scenario
     run_dir: str | None  # the zenoh runner's run folder (absolute); None in process
     execute: str  # "module:function", called as function(scenario, run_dir) -> summary
 
@@ -56,7 +58,7 @@ def resolve(path: str) -> Execute:
     return fn
 
 
-def run_key(sc: scn.Scenario, runner: str, execute: str | None = None) -> str:
+def run_key(sc: Scenario, runner: Runner, execute: str | None = None) -> str:
     text = f"{scn.to_toml(sc)}\nrunner = {runner!r}\n"
     if execute is not None and execute != DEFAULT_EXECUTE[runner]:
         text += f"execute = {execute!r}\n"
@@ -79,17 +81,17 @@ def _base_raw(sweep: Sweep) -> scn.Raw:
     try:
         raw = scn.raw_scenario(sweep.base)
         scn.from_dict(raw)
-    except scn.ScenarioError as exc:
+    except ScenarioError as exc:
         raise SweepError(sweep.file, "base", str(exc)) from None
     try:
         raw = _apply(raw, sweep.fixed)
         scn.from_dict(raw)
-    except scn.ScenarioError as exc:
+    except ScenarioError as exc:
         raise SweepError(sweep.file, "set", str(exc)) from None
     return raw
 
 
-def make_job(sc: scn.Scenario, index: int, point: dict[str, Any], runner: str,
+def make_job(sc: Scenario, index: int, point: dict[str, Any], runner: Runner,
              runs: Path | None, execute: str | None = None) -> Job:
     """The job running ``sc`` (its seed already set); ``runs`` is the folder of run files."""
     key = run_key(sc, runner, execute)
@@ -97,7 +99,7 @@ def make_job(sc: scn.Scenario, index: int, point: dict[str, Any], runner: str,
     return Job(key, index, dict(point), sc.seed, runner, sc, run_dir, execute or DEFAULT_EXECUTE[runner])
 
 
-def build_jobs(sweep: Sweep, runner: str, runs: Path, execute: str | None = None) -> list[Job]:
+def build_jobs(sweep: Sweep, runner: Runner, runs: Path, execute: str | None = None) -> list[Job]:
     """Every run of the sweep, in order (points in sweep order, then seeds), all checked."""
     if runner not in RUNNERS:
         raise SweepError(sweep.file, "--runner", f"must be one of {', '.join(RUNNERS)}, got {runner!r}")
@@ -114,7 +116,7 @@ def build_jobs(sweep: Sweep, runner: str, runs: Path, execute: str | None = None
         for seed in sweep.seeds:
             try:
                 sc = scn.from_dict(_apply(base, {**point, "seed": seed}))
-            except scn.ScenarioError as exc:
+            except ScenarioError as exc:
                 raise SweepError(sweep.file, at, f"point {describe(point)}: {exc}") from None
             jobs.append(make_job(sc, index, point, runner, runs, execute))
     return jobs

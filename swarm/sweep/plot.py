@@ -70,7 +70,7 @@ def read_aggregate(path: Path) -> tuple[list[str], list[dict[str, str]]]:
         header = reader.fieldnames or []
         if "metric" not in header:
             raise ValueError(f"{path}: not a sweep's aggregate.csv (no metric column)")
-        return header[: header.index("metric")], list(reader)
+        return list(header[: header.index("metric")]), list(reader)
 
 
 def _axis(rows: list[dict[str, str]], key: str) -> tuple[list[str], dict[str, float], bool]:
@@ -185,7 +185,8 @@ def draw_plots(out: Path) -> list[Path]:
             path = plots / f"{_safe(metric)}__vs__{_safe(key)}.png"
             _figure(mrows, metric, key, [k for k in keys if k != key], path)
             drawn.append(path)
-    for stale in set(plots.glob("*__vs__*.png")) - set(drawn) - set(plots.glob("panel__vs__*.png")):  # from an earlier sweep's measures
+    # figures of an earlier sweep's measures
+    for stale in set(plots.glob("*__vs__*.png")) - set(drawn) - set(plots.glob("panel__vs__*.png")):
         stale.unlink()
     log.info("%d plots in %s", len(drawn), plots)
     return drawn

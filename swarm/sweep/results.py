@@ -38,7 +38,7 @@ import statistics
 from pathlib import Path
 from typing import Any, Sequence
 
-from swarm.outputs import write_json_atomic, write_text_atomic
+from swarm.outputs.run_folder import write_json_atomic, write_text_atomic
 from swarm.sweep.jobs import Job
 from swarm.sweep.spec import Sweep, flatten
 
@@ -125,7 +125,9 @@ def ci95(values: Sequence[float]) -> tuple[float | None, float | None, float | N
     mean = math.fsum(values) / n
     if n == 1:
         return mean, mean, mean
-    from scipy import stats  # here: the workers import this package, and need no scipy.stats
+    from scipy import (
+        stats,  # here: the workers import this package, and need no scipy.stats
+    )
 
     half = float(stats.t.ppf(0.975, n - 1)) * statistics.stdev(values) / math.sqrt(n)
     return mean, mean - half, mean + half

@@ -23,17 +23,18 @@ import traceback
 from pathlib import Path
 from typing import Any, Coroutine
 
-from swarm import scenario as scn
-from swarm.outputs import SUMMARY
+from swarm.config import loader as scn
+from swarm.config.types import Scenario
+from swarm.outputs.run_folder import SUMMARY
 from swarm.sweep.jobs import Job, resolve
 
 log = logging.getLogger(__name__)
 STDERR_TAIL = 2000  # characters of a failed zenoh run's captured stderr kept in its error
 
 
-def execute_inproc(sc: scn.Scenario, run_dir: Path | None = None) -> dict[str, Any]:
+def execute_inproc(sc: Scenario, run_dir: Path | None = None) -> dict[str, Any]:
     """The mission in this process; its summary only."""
-    from swarm.lockstep import run_inproc
+    from swarm.drivers.lockstep import run_inproc
 
     return run_inproc(sc, timeline=False).summary()
 
@@ -43,7 +44,7 @@ class _ThreadLoop(asyncio.SelectorEventLoop):
     the main thread can take signals, so ``run_zenoh``'s stop signals are skipped
     there and the worker stops the run instead."""
 
-    def add_signal_handler(self, sig: int, callback: Any, *args: Any) -> None:
+    def add_signal_handler(self, sig: int, callback: Any, *args: Any) -> None:  # type: ignore[override]
         log.debug("signal %s not handled: not the main thread", sig)
 
 
@@ -54,13 +55,13 @@ def _run(coro: Coroutine[Any, Any, Any]) -> Any:
         return runner.run(coro)
 
 
-def execute_zenoh(sc: scn.Scenario, run_dir: Path | None) -> dict[str, Any]:
+def execute_zenoh(sc: Scenario, run_dir: Path | None) -> dict[str, Any]:
     """The mission as a swarm of processes over Zenoh, in lockstep, writing ``run_dir``.
 
     The run's own progress line and log go to a buffer (in the main thread),
     not to the sweep's terminal; a failure's error ends with the buffer's tail.
     A retried run reuses its folder, less the earlier try's summary."""
-    from swarm.runtime.run import run_zenoh
+    from swarm.drivers.runtime.run import run_zenoh
 
     if run_dir is None:
         raise ValueError("the zenoh runner needs a run folder")

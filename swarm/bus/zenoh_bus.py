@@ -1,0 +1,145 @@
+"""The bus over Eclipse Zenoh (zenoh-python, which has no asyncio API).
+
+Zenoh calls our handlers on its own threads. A handler does one thing: hand
+the sample to the event loop with ``loop.call_soon_threadsafe`` into the
+subscription's bounded queue (see :class:`swarm.bus.Subscription`); it never
+blocks and never calls Zenoh. Publishers are declared once per key, reliable
+and with ``CongestionControl.BLOCK`` so that lockstep traffic is never
+dropped silently at the sender. Sessions are opened with explicit endpoints
+and multicast scouting off, and always closed (a process that exits with
+callbacks declared and its session open hangs: zenoh-python#434).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+from typing import Any, Sequence
+
+import zenoh
+
+from swarm.bus.base import Bus, Overflow, Sample, Subscription, Token
+
+log = logging.getLogger(__name__)
+
+
+def make_config(
+    mode: str = "client",
+    connect: Sequence[str] = (),
+    listen: Sequence[str] = (),
+    config_file: str | None = None,
+    connect_timeout_ms: int | None = None,
+) -> zenoh.Config:
+    """A Zenoh config. With ``config_file`` its settings stand (its ``mode`` too)
+    and only explicit ``connect`` / ``listen`` go over it; without one: ``mode``,
+    multicast scouting off, and the endpoints given."""
+    conf = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    if not config_file:
+        conf.insert_json5("mode", json.dumps(mode))
+        conf.insert_json5("scouting/multicast/enabled", "false")
+    if connect:
+        conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    if connect_timeout_ms is not None:  # keep trying, every 50-200 ms, a router that is still starting
+        conf.insert_json5("connect/timeout_ms", str(int(connect_timeout_ms)))
+        conf.insert_json5("connect/retry", "{period_init_ms: 50, period_max_ms: 200, period_increase_factor: 1.5}")
+    if listen:
+        conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    if mode == "router" and not config_file:
+        conf.insert_json5("scouting/delay", "0")
+    return conf
+
+
+class _ZenohToken(Token):
+    def __init__(self, token: Any) -> None:
+        self._token: Any = token
+
+    def undeclare(self) -> None:
+        if self._token is not None:
+            self._token.undeclare()
+            self._token = None
+
+
+class ZenohBus(Bus):
+    def __init__(self, session: zenoh.Session, loop: asyncio.AbstractEventLoop) -> None:
+        self.session = session
+        self.loop = loop
+        self._publishers: dict[str, Any] = {}
+        self._declared: list[Any] = []
+        self._subs: list[Subscription] = []
+        self._tokens: list[_ZenohToken] = []
+
+    @classmethod
+    def open(cls, config: zenoh.Config) -> "ZenohBus":
+        return cls(zenoh.open(config), asyncio.get_running_loop())
+
+    @classmethod
+    async def open_async(cls, config: zenoh.Config) -> "ZenohBus":
+        """Open in a worker thread, so that a session that waits for its router
+        does not block the event loop (signals are still handled)."""
+        loop = asyncio.get_running_loop()
+        return cls(await asyncio.to_thread(zenoh.open, config), loop)
+
+    def put(self, key: str, payload: bytes) -> None:
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self.session.declare_publisher(
+                key, congestion_control=zenoh.CongestionControl.BLOCK, reliability=zenoh.Reliability.RELIABLE
+            )
+            self._publishers[key] = pub
+        pub.put(payload)
+
+    def _handoff(self, sub: Subscription, sample: Sample) -> None:
+        """Runs on a Zenoh thread: hand over to the loop, never block."""
+        try:
+            self.loop.call_soon_threadsafe(sub.offer, sample)
+        except RuntimeError:  # the loop is closed: the process is shutting down
+            pass
+
+    def subscribe(
+        self,
+        key_expr: str,
+        maxsize: int = 1024,
+        overflow: Overflow = Overflow.DROP_OLDEST,
+        notify: asyncio.Event | None = None,
+    ) -> Subscription:
+        sub = Subscription(maxsize, overflow, notify)
+
+        def handler(s: zenoh.Sample) -> None:
+            self._handoff(sub, Sample(str(s.key_expr), s.payload.to_bytes()))
+
+        self._declared.append(self.session.declare_subscriber(key_expr, handler))
+        self._subs.append(sub)
+        return sub
+
+    def declare_token(self, key: str) -> Token:
+        token = _ZenohToken(self.session.liveliness().declare_token(key))
+        self._tokens.append(token)
+        return token
+
+    def watch_alive(self, key_expr: str, notify: asyncio.Event | None = None) -> Subscription:
+        sub = Subscription(4096, Overflow.DROP_NEWEST, notify)
+
+        def handler(s: zenoh.Sample) -> None:
+            self._handoff(sub, Sample(str(s.key_expr), b"", s.kind == zenoh.SampleKind.PUT))
+
+        self._declared.append(self.session.liveliness().declare_subscriber(key_expr, handler, history=True))
+        self._subs.append(sub)
+        return sub
+
+    async def aclose(self) -> None:
+        """Undeclare everything, then close the session, whatever fails on the
+        way (an open session with callbacks declared hangs the exit)."""
+        try:
+            for sub in self._subs:
+                sub.closed = True
+            for handle in self._tokens + self._declared + list(self._publishers.values()):
+                try:
+                    handle.undeclare()
+                except Exception as e:  # already gone with a dead router: nothing to undo
+                    log.debug("undeclare: %s", e)
+        finally:
+            self._tokens.clear()
+            self._declared.clear()
+            self._publishers.clear()
+            self.session.close()

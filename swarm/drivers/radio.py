@@ -1,0 +1,102 @@
+"""The emulated radio: netem's link model behind the drivers' ``Radio`` interface.
+
+``send(step, bundle, receivers)`` asks the link model about each receiver
+(``receivers`` maps a receiver to its position at that step; range is the
+distance from the bundle's sender pose to it) and files the bundle for the
+step it is due: in lockstep ``step + steps_for(latency, dt)`` (at least the
+next step), in realtime the wall time ``sent + latency`` (``due_wall``).
+``deliver(step, receiver)`` hands over what is due, in canonical order
+(sender, then step). The in-process driver calls ``send`` once per bundle for
+all receivers; an agent process calls it for itself on every bundle it
+hears: the link model makes the same decisions either way.
+
+A bundle's size is its encoded size on the wire (``wire.encode_radio``), the
+same in both drivers.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from typing import Any, Mapping
+
+from netem.model import LinkCounters, LinkModel, LinkTally, NetemConfig, steps_for
+from swarm.protocol import wire
+from swarm.protocol.records import RadioBundle
+
+
+def bundle_size_bytes(bundle: RadioBundle) -> int:
+    return len(wire.encode_radio(bundle, 0.0))
+
+
+class NetemRadio:
+    def __init__(self, config: NetemConfig, dt_s: float) -> None:
+        self.model = LinkModel(config)
+        self.dt_s = dt_s
+        self._due: dict[tuple[int, str], list[RadioBundle]] = defaultdict(list)
+        self._due_wall: list[tuple[float, str, RadioBundle]] = []
+
+    def send(
+        self,
+        step: int,
+        bundle: RadioBundle,
+        receivers: Mapping[str, tuple[float, float]],
+        sent_wall_s: float | None = None,
+    ) -> int:
+        """File ``bundle`` (sent at ``step``) for each receiver netem lets it
+        reach; with ``sent_wall_s`` (realtime) it is due at that wall time plus
+        the latency, else ``steps_for(latency)`` steps later. Returns the
+        bundle's size in bytes."""
+        size = bundle_size_bytes(bundle)
+        t_s = step * self.dt_s
+        for r in sorted(receivers):
+            if r == bundle.sender:
+                continue
+            x, y = receivers[r]
+            distance_m = math.hypot(bundle.pose.x_m - x, bundle.pose.y_m - y)
+            d = self.model.decide(bundle.sender, r, bundle.step, t_s, size, distance_m)
+            latencies = [d.latency_s, d.duplicate_latency_s][: d.copies] if d.delivered else []
+            for latency_s in latencies:
+                if sent_wall_s is None:
+                    self._due[(step + steps_for(latency_s, self.dt_s), r)].append(bundle)
+                else:
+                    self._due_wall.append((sent_wall_s + latency_s, r, bundle))
+        return size
+
+    def deliver(self, step: int, receiver: str, now_wall_s: float | None = None) -> list[RadioBundle]:
+        """Everything due to ``receiver`` at ``step`` (or by ``now_wall_s``), not
+        yet delivered, in canonical order."""
+        due = [k for k in self._due if k[1] == receiver and k[0] <= step]
+        got = [b for k in sorted(due) for b in self._due.pop(k)]
+        if now_wall_s is not None and self._due_wall:
+            ready = [x for x in self._due_wall if x[1] == receiver and x[0] <= now_wall_s]
+            self._due_wall = [x for x in self._due_wall if not (x[1] == receiver and x[0] <= now_wall_s)]
+            got += [b for _, _, b in ready]
+        return sorted(got, key=lambda b: (b.sender, b.step))
+
+    @property
+    def counters(self) -> LinkCounters:
+        return self.model.counters
+
+
+# --- the counters on the wire (an agent's final message) --------------------
+def counters_to_wire(c: LinkCounters) -> dict[str, Any]:
+    return {
+        name: {**t.counts(), "lat": [float(x) for x in t.latencies_s]} for name, t in sorted(c.links.items())
+    }
+
+
+def counters_from_wire(raw: Mapping[str, Any]) -> LinkCounters:
+    out = LinkCounters()
+    for name, t in raw.items():
+        tally = LinkTally(
+            sent=int(t["sent"]),
+            delivered=int(t["delivered"]),
+            duplicated=int(t["duplicated"]),
+            bytes_sent=int(t["bytes_sent"]),
+            latencies_s=[float(x) for x in t["lat"]],
+        )
+        for cause, n in t["dropped"].items():
+            tally.dropped[str(cause)] = int(n)
+        out.links[str(name)] = tally
+    return out

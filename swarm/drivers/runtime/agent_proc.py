@@ -1,0 +1,290 @@
+"""The UAV agent process: the brain behind a bus.
+
+Lockstep (DESIGN.md section 2): the agent takes the world's observation of
+step k, waits until it holds the bundle of step k - 1 of every live peer
+(live: observed by the world at k and with its liveliness token still
+there), hands the brain the bundles the radio delivers at k, and publishes
+its command (with its report) and then its radio bundle for k. While it
+waits for the observation of k, once every peer's bundle of k - 1 is in,
+it hands the brain what the radio delivers at k ahead (``_prepare``). Realtime:
+the same, but it never waits for peers: the brain gets what has arrived.
+
+Start-up (the greeting): an agent declares its liveliness token, which the
+world waits for before step 0, only once it has heard every peer on the
+peer's radio key (a :class:`~swarm.protocol.messages.Hello`, or a bundle),
+and it greets on its own radio key every ``GREET_EVERY_S`` until its first
+observation. So when step 0 begins every path between two UAVs has carried a
+message, and no bundle of step 0 can be put before its receivers'
+subscriptions reach the sender (a lost bundle would stall the lockstep).
+
+The agent stops on the world's or the launcher's ``stop``, on SIGINT or
+SIGTERM, or when the launcher it was started by is gone; before leaving it
+sends its final map and counters.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import time
+
+import numpy as np
+
+from agents.brain import AgentBrain
+from netem.profiles import netem_config
+from swarm.bus.base import Bus, Overflow, Token
+from swarm.config.types import Scenario
+from swarm.config.vocab import TimeMode
+from swarm.drivers.radio import NetemRadio, counters_to_wire
+from swarm.drivers.runtime.common import (
+    STARTUP_TIMEOUT_S,
+    STEP_TIMEOUT_S,
+    BadInput,
+    Membership,
+    RuntimeFailure,
+    install_stop_signals,
+    wait_for,
+)
+from swarm.protocol import keys, wire
+from swarm.protocol.messages import CmdMessage, FinalMessage, Hello, ObsMessage, report_of
+from swarm.protocol.records import RadioBundle
+
+log = logging.getLogger(__name__)
+LAUNCHER = "launcher"
+LAST_BUNDLES_TIMEOUT_S = 2.0
+GREET_EVERY_S = 0.05
+POSE_MEMORY = 10_000  # steps of own positions kept for late bundles
+
+
+class Agent:
+    def __init__(self, sc: Scenario, uav_id: str, run_id: str, bus: Bus, mode: TimeMode, watch_launcher: bool) -> None:
+        self.sc, self.id, self.run, self.bus, self.mode = sc, uav_id, run_id, bus, mode
+        self.watch_launcher = watch_launcher
+        self.brain = AgentBrain(sc, uav_id)
+        self.radio = NetemRadio(netem_config(sc), sc.mission.dt_s)
+        self.poses: dict[int, tuple[float, float]] = {}  # own position per step: netem's range test
+        self.unfiled: list[tuple[RadioBundle, float]] = []  # bundles heard before own pose of their step
+        self.bad = BadInput()
+        self.notify = asyncio.Event()
+        self.stop = asyncio.Event()
+        self.held: dict[str, int] = {}  # peer -> newest step of its bundles received
+        self.greeted: set[str] = set()  # peers heard on their radio keys (a greeting or a bundle)
+        self.latency_ms: list[float] = []
+        self.busy_s = 0.0  # time spent stepping (brain, encode, publish), for the runtime counters
+        self.step = -1
+        self.token: Token | None = None  # declared once every peer has been heard (_greet)
+        self.prepared = -1  # the step whose delivered bundles the brain heard ahead (_prepare)
+        self.prepared_n = 0  # steps prepared ahead
+        self.stepped_q: np.ndarray | None = None  # the map at the end of the last step, when prepared past it
+        self.stop_step: int | None = None  # the world's last step + 1, when it ends the run
+        n = self.notify
+        self.obs_sub = bus.subscribe(keys.obs(run_id, uav_id), 64, Overflow.DROP_NEWEST, n)
+        # one subscription per peer: an agent does not hear (and decode) its own bundles
+        self.radio_subs = [
+            bus.subscribe(keys.radio(run_id, u.id), 1 << 16, Overflow.DROP_NEWEST, n) for u in sc.uavs if u.id != uav_id
+        ]
+        self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
+        self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))
+
+    # --- inbound -------------------------------------------------------------
+    def _pump(self) -> None:
+        """Move everything that has arrived into the agent's state."""
+        self.members.update()
+        for s in self.ctl_sub.drain():
+            msg = self.bad.decode("ctl", s)
+            if msg is not None and msg.op == "stop":
+                log.info("stop at step %d: %s", msg.step, msg.reason)
+                self.stop_step = msg.step if msg.reason == "done" else None
+                self.stop.set()
+        if self.watch_launcher and LAUNCHER in self.members.dead:
+            log.warning("the launcher is gone: stopping")
+            self.stop.set()
+        now = time.time()
+        for s in (s for sub in self.radio_subs for s in sub.drain()):
+            got = self.bad.decode("radio", s, claimed=lambda m: m.uav if isinstance(m, Hello) else m[0].sender)
+            if isinstance(got, Hello):
+                self.greeted.add(got.uav)
+                continue
+            if got is None:
+                continue
+            bundle, sent_wall_s = got
+            self.greeted.add(bundle.sender)
+            if sent_wall_s > 0:
+                self.latency_ms.append((now - sent_wall_s) * 1e3)
+            self.held[bundle.sender] = max(self.held.get(bundle.sender, -1), bundle.step)
+            self.unfiled.append((bundle, sent_wall_s))
+        self._file()
+
+    def _file(self) -> None:
+        """Hand heard bundles to netem once this UAV's own position at their step is known."""
+        waiting = []
+        for bundle, sent_wall_s in self.unfiled:
+            xy = self.poses.get(bundle.step)
+            if xy is None:
+                waiting.append((bundle, sent_wall_s))
+                continue
+            wall = sent_wall_s if self.mode == "realtime" else None
+            self.radio.send(bundle.step, bundle, {self.id: xy}, wall)
+        self.unfiled = waiting
+
+    def _next_obs(self) -> ObsMessage | None:
+        while (s := self.obs_sub.get_nowait()) is not None:
+            msg = self.bad.decode("obs", s, claimed=lambda m: m.uav)
+            if msg is None:
+                continue
+            if msg.step <= self.step:
+                self.bad.drop("obs", "stale", f"step {msg.step} after {self.step}")
+                continue
+            return msg
+        return None
+
+    def _ready_to_step(self, obs: ObsMessage) -> bool:
+        self._pump()
+        return self._peers_ready(obs) or self.stop.is_set()
+
+    def _peers_ready(self, obs: ObsMessage) -> bool:
+        if self.mode == "realtime" or obs.step == 0:
+            return True
+        return all(
+            self.held.get(p, -1) >= obs.step - 1 or p in self.members.dead for p in obs.live if p != self.id
+        )
+
+    # --- the loop --------------------------------------------------------------
+    async def serve(self) -> None:
+        greeter = asyncio.create_task(self._greet())
+        try:
+            while not self.stop.is_set():
+                obs = await self._await_obs()
+                if obs is None:
+                    break
+                await self._await_peers(obs)
+                if self.stop.is_set():
+                    break
+                self._step(obs)
+            await self._hear_last_bundles()
+        finally:
+            greeter.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await greeter
+            self._send_final()
+            if self.token is not None:
+                self.token.undeclare()
+
+    async def _await_peers(self, obs: ObsMessage) -> None:
+        """Until every live peer's bundle of the step before ``obs``'s is in (lockstep)."""
+        what = lambda: f"the bundles of step {obs.step - 1} from {self._missing(obs)}"  # noqa: E731
+        await wait_for(self.notify, lambda: self._ready_to_step(obs), STEP_TIMEOUT_S, what)
+
+    async def _greet(self) -> None:
+        """Greet on the own radio key until the first observation; declare the
+        liveliness token once every peer has been heard (the module's docstring)."""
+        hello = wire.encode_hello(Hello(self.id))
+        peers = {u.id for u in self.sc.uavs} - {self.id}
+        while self.step < 0 and not self.stop.is_set():
+            self.bus.put(keys.radio(self.run, self.id), hello)
+            self._pump()
+            if self.token is None and peers <= self.greeted | self.members.dead:
+                self.token = self.bus.declare_token(keys.alive(self.run, self.id))
+                log.info("heard every peer: alive")
+            await asyncio.sleep(GREET_EVERY_S)
+
+    async def _hear_last_bundles(self) -> None:
+        """At the end of a lockstep run, the peers' bundles of the last step
+        still reach netem's counters (in process they are decided when sent)."""
+        last = self.stop_step - 1 if self.stop_step is not None else -1
+        if self.mode != "lockstep" or last < 0:
+            return
+
+        def heard() -> bool:
+            self._pump()
+            peers = [u.id for u in self.sc.uavs if u.id != self.id]
+            return all(self.held.get(p, -1) >= last or p in self.members.dead for p in peers)
+
+        try:
+            await wait_for(self.notify, heard, LAST_BUNDLES_TIMEOUT_S, lambda: f"the bundles of step {last}")
+        except RuntimeFailure as e:
+            log.warning("%s", e)
+
+    async def _await_obs(self) -> ObsMessage | None:
+        box: list[ObsMessage | None] = [None]
+
+        def ready() -> bool:
+            self._pump()
+            box[0] = box[0] or self._next_obs()
+            if box[0] is None:
+                self._prepare()
+            return box[0] is not None or self.stop.is_set()
+
+        timeout = STARTUP_TIMEOUT_S if self.step < 0 else STEP_TIMEOUT_S
+        await wait_for(self.notify, ready, timeout, lambda: f"the observation of step {self.step + 1}")
+        return box[0]
+
+    def _prepare(self) -> None:
+        """Lockstep, while the world settles step k: once every peer's bundle
+        of k is in (each peer's bundles arrive in order), what the radio
+        delivers at k + 1 is known, so the brain hears it and folds it in now
+        (:meth:`AgentBrain.prepare`), off the step's critical path. Anything
+        delivered later is heard at the step as usual. Not done when a peer
+        is missing (it may be dead: then the step waits as usual)."""
+        k = self.step
+        if self.mode != "lockstep" or k < 0 or self.prepared > k:
+            return
+        if any(self.held.get(u.id, -1) < k for u in self.sc.uavs if u.id != self.id):
+            return
+        self.prepared = k + 1
+        self.prepared_n += 1
+        t0 = time.perf_counter()
+        self.stepped_q = self.brain.belief.q.copy()  # the map of step k, for the final message if k is the last
+        self.brain.prepare(k + 1, self.radio.deliver(k + 1, self.id))
+        self.busy_s += time.perf_counter() - t0
+
+    def _missing(self, obs: ObsMessage) -> list[str]:
+        return [p for p in obs.live if p != self.id and self.held.get(p, -1) < obs.step - 1]
+
+    def _step(self, obs: ObsMessage) -> None:
+        t0 = time.perf_counter()
+        k = obs.step
+        self.poses[k] = (obs.pose.x_m, obs.pose.y_m)
+        self.poses.pop(k - POSE_MEMORY, None)
+        self._file()
+        inbox = self.radio.deliver(k, self.id, time.time() if self.mode == "realtime" else None)
+        cmd, bundle = self.brain.step(k, obs.pose, obs.gimbal, obs.detections, inbox)
+        radio = wire.encode_radio(bundle, time.time() if self.mode == "realtime" else 0.0)  # lockstep: sizes as in process
+        with_map = k % self.sc.metrics.every_steps == 0
+        report = report_of(
+            self.id, k, self.brain.mode, self.brain.confirmed_tracks(), self.brain.belief.q, len(radio), with_map,
+            wire.radio_parts(bundle) if with_map else None,
+        )
+        # the command first: the world waits for it, the peers only at the next step
+        self.bus.put(keys.cmd(self.run, self.id), wire.encode_cmd(CmdMessage(cmd, report)))
+        self.bus.put(keys.radio(self.run, self.id), radio)
+        self.step = k
+        self.busy_s += time.perf_counter() - t0
+
+    def _send_final(self) -> None:
+        stats: dict[str, float] = {
+            "radio_latency_n": float(len(self.latency_ms)), "busy_s": self.busy_s, "prepared_steps": float(self.prepared_n),
+        }
+        if self.latency_ms:
+            p50, p99 = np.percentile(self.latency_ms, [50, 99])
+            stats.update(radio_latency_p50_ms=float(p50), radio_latency_p99_ms=float(p99))
+        comm = counters_to_wire(self.radio.counters)
+        q = self.stepped_q if self.prepared > self.step and self.stepped_q is not None else self.brain.belief.q
+        msg = FinalMessage(self.id, max(self.step, 0), q, dict(self.bad.counts), stats, comm)
+        self.bus.put(keys.final(self.run, self.id), wire.encode_final(msg))
+
+
+async def run_agent(sc: Scenario, uav_id: str, run_id: str, bus: Bus, mode: TimeMode, watch_launcher: bool) -> int:
+    """Serve one agent until the run stops; 0 on a clean stop."""
+    agent = Agent(sc, uav_id, run_id, bus, mode, watch_launcher)
+    install_stop_signals(agent.stop)
+    try:
+        await agent.serve()
+    except RuntimeFailure as e:
+        log.error("%s: %s", uav_id, e)
+        return 1
+    finally:
+        await asyncio.sleep(0.05)  # let the final message leave before the session closes
+    log.info("%s stopped after step %d", uav_id, agent.step)
+    return 0

@@ -1,0 +1,234 @@
+"""The launcher: the world process (the run's router) and one process per UAV.
+
+:func:`open_swarm` is an async context manager: it writes the resolved
+scenario into the run folder, starts the world as a Zenoh router listening
+on a free loopback port (multicast scouting off) and every agent as a client
+of it, each a fresh interpreter (``python -m swarm.cli world|agent``; never a
+fork of a process that has loaded Zenoh) logging into ``logs/<name>.log``,
+then connects itself and declares the launcher's liveliness token (children
+started by it stop when it is gone). The :class:`LiveSwarm` it yields
+follows the world's progress messages, can wait for a condition on them,
+kill an agent, or stop the swarm; leaving the context stops whatever is
+still running (a stop message, then SIGTERM, then SIGKILL, within 2 s).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import secrets
+import signal
+import socket
+import sys
+import time
+from pathlib import Path
+from typing import Any, AsyncIterator, Callable
+
+from swarm.bus.base import Overflow
+from swarm.bus.zenoh_bus import ZenohBus, make_config
+from swarm.config import loader as scn
+from swarm.config.types import Scenario
+from swarm.config.vocab import TimeMode
+from swarm.drivers.runtime.common import CONNECT_TIMEOUT_MS, BadInput
+from swarm.outputs.run_folder import SUMMARY, write_text_atomic
+from swarm.protocol import keys, wire
+from swarm.protocol.messages import CtlMessage
+
+log = logging.getLogger(__name__)
+STOP_GRACE_S = 1.5  # after a stop message, then SIGTERM/SIGKILL: all gone within 2 s
+POLL_S = 0.05
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class ProcessFailed(RuntimeError):
+    def __init__(self, name: str, code: int, log_tail: str) -> None:
+        self.name, self.code, self.log_tail = name, code, log_tail
+        super().__init__(f"{name} exited with status {code}; the end of its log:\n{log_tail}")
+
+
+def tail(path: Path, lines: int = 15) -> str:
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+    except OSError:
+        return "(no log)"
+
+
+def log_path(out: Path, name: str) -> Path:
+    return out / "logs" / f"{name}.log"
+
+
+async def spawn(out: Path, name: str, args: list[str]) -> asyncio.subprocess.Process:
+    """A fresh interpreter running ``swarm <args>``, logging into logs/<name>.log."""
+    path = log_path(out, name)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "wb") as logfile:  # noqa: ASYNC230 (once per process at start-up, before any step)
+        return await asyncio.create_subprocess_exec(
+            sys.executable, "-m", "swarm.cli", *args,
+            stdin=asyncio.subprocess.DEVNULL, stdout=logfile, stderr=asyncio.subprocess.STDOUT,
+            start_new_session=True,  # Ctrl-C reaches the launcher only; it stops the others
+        )
+
+
+async def reap(procs: dict[str, asyncio.subprocess.Process], grace_s: float) -> None:
+    """Wait up to ``grace_s`` for the processes to end, then SIGTERM, then SIGKILL."""
+    running = [p for p in procs.values() if p.returncode is None]
+    if running and grace_s > 0:
+        await asyncio.wait([asyncio.create_task(p.wait()) for p in running], timeout=grace_s)
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        running = [p for p in procs.values() if p.returncode is None]
+        for p in running:
+            log.warning("ending pid %d with %s", p.pid, sig.name)
+            p.send_signal(sig)
+        if running:
+            await asyncio.wait([asyncio.create_task(p.wait()) for p in running], timeout=0.25)
+
+
+class LiveSwarm:
+    """A running swarm, seen from the launcher."""
+
+    def __init__(
+        self,
+        sc: Scenario,
+        out: Path,
+        run_id: str,
+        endpoint: str,
+        bus: ZenohBus,
+        procs: dict[str, asyncio.subprocess.Process],
+    ) -> None:
+        self.sc, self.out, self.run_id, self.endpoint, self.bus = sc, out, run_id, endpoint, bus
+        self.notify = asyncio.Event()
+        self.progress_sub = bus.subscribe(keys.progress(run_id), 16, Overflow.DROP_OLDEST, self.notify)
+        self.progress: dict[str, Any] = {}
+        self.procs = procs
+        self.killed: set[str] = set()
+        self.bad = BadInput()
+
+    def log_path(self, name: str) -> Path:
+        return log_path(self.out, name)
+
+    def _pump(self) -> None:
+        for s in self.progress_sub.drain():
+            msg = self.bad.decode("progress", s)
+            if isinstance(msg, dict):
+                self.progress = msg
+
+    def failures(self) -> list[ProcessFailed]:
+        """Processes that ended with an error (an agent killed by a signal is a
+        death the swarm survives, not a failure; the world must end cleanly)."""
+        out = []
+        for name, p in self.procs.items():
+            rc = p.returncode
+            if rc is None or rc == 0 or name in self.killed:
+                continue
+            if name != "world" and rc < 0:
+                continue
+            out.append(ProcessFailed(name, rc, tail(self.log_path(name))))
+        return out
+
+    @property
+    def world_done(self) -> bool:
+        return self.procs["world"].returncode is not None
+
+    async def wait_until(self, condition: Callable[[dict[str, Any]], bool], timeout_s: float) -> dict[str, Any]:
+        """Wait until ``condition(progress)`` holds; raise TimeoutError after
+        ``timeout_s``, or ProcessFailed if a process fails or the world ends first."""
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + timeout_s
+        while True:
+            self._pump()
+            if self.progress and condition(self.progress):
+                return self.progress
+            if fails := self.failures():
+                raise fails[0]
+            if self.world_done:
+                raise ProcessFailed("world", self.procs["world"].returncode or 0, "the run ended before the condition held")
+            if loop.time() > deadline:
+                raise TimeoutError(f"condition not met within {timeout_s} s; last progress: {self.progress}")
+            self.notify.clear()
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self.notify.wait(), POLL_S)
+
+    async def wait_finished(self, timeout_s: float, on_progress: Callable[[dict[str, Any]], None] | None = None) -> None:
+        """Wait for the world to end (it writes the run folder), following progress."""
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + timeout_s
+        while not self.world_done:
+            self._pump()
+            if on_progress and self.progress:
+                on_progress(self.progress)
+            if fails := self.failures():
+                raise fails[0]
+            if loop.time() > deadline:
+                raise TimeoutError(f"the run did not finish within {timeout_s} s")
+            self.notify.clear()
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self.notify.wait(), POLL_S)
+        await self._reap(STOP_GRACE_S)
+        if fails := self.failures():
+            raise fails[0]
+
+    def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
+        """Send ``sig`` to one process of the swarm (fault injection)."""
+        self.killed.add(name)
+        self.procs[name].send_signal(sig)
+
+    async def stop(self, reason: str = "interrupted") -> None:
+        """Ask everyone to stop; whatever is left after the grace time is ended."""
+        self.bus.put(keys.ctl(self.run_id), wire.encode_ctl(CtlMessage("stop", 0, reason)))
+        await self._reap(STOP_GRACE_S)
+
+    async def _reap(self, grace_s: float) -> None:
+        await reap(self.procs, grace_s)
+
+    def summary(self) -> dict[str, Any]:
+        return json.loads((self.out / SUMMARY).read_text())
+
+
+def _child_args(kind: str, scenario_path: Path, run_id: str, mode: TimeMode, zenoh_config: str | None) -> list[str]:
+    args = [kind, str(scenario_path), "--run-id", run_id, "--mode", mode, "--watch-launcher"]
+    if zenoh_config:
+        args += ["--zenoh-config", zenoh_config]
+    return args
+
+
+@contextlib.asynccontextmanager
+async def open_swarm(
+    sc: Scenario, out: Path, mode: TimeMode = "lockstep", zenoh_config: str | None = None
+) -> AsyncIterator[LiveSwarm]:
+    """Start a swarm; the world process is the run's Zenoh router (one hop
+    fewer on the lockstep's critical path than a separate router), the agents
+    and the launcher connect to it as clients."""
+    t0 = time.time()
+    out.mkdir(parents=True, exist_ok=True)  # noqa: ASYNC240 (once, before anything runs)
+    scenario_path = out / "scenario.toml"
+    write_text_atomic(scenario_path, scn.to_toml(sc))
+    run_id = f"r{secrets.token_hex(4)}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    procs: dict[str, asyncio.subprocess.Process] = {}
+    live: LiveSwarm | None = None
+    try:
+        base = _child_args("world", scenario_path, run_id, mode, zenoh_config)
+        procs["world"] = await spawn(out, "world", base + ["--listen", endpoint, "--out", str(out), "--t0", repr(t0)])
+        for u in sorted(x.id for x in sc.uavs):
+            args = _child_args("agent", scenario_path, run_id, mode, zenoh_config) + ["--connect", endpoint, "--id", u]
+            procs[u] = await spawn(out, u, args)
+        conf = make_config("client", connect=[endpoint], connect_timeout_ms=CONNECT_TIMEOUT_MS)
+        live = LiveSwarm(sc, out, run_id, endpoint, await ZenohBus.open_async(conf), procs)
+        token = live.bus.declare_token(keys.alive(run_id, "launcher"))
+        log.info("swarm %s: world at %s, %d processes, logs in %s", run_id, endpoint, len(procs), out / "logs")
+        yield live
+        token.undeclare()
+    finally:
+        if live is not None:
+            if any(p.returncode is None for p in procs.values()):
+                await live.stop()
+            await live.bus.aclose()
+        else:
+            await reap(procs, 0.0)

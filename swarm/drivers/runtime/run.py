@@ -1,0 +1,107 @@
+"""Process mains: ``swarm run --runner zenoh``, ``swarm world|agent|router``."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import logging
+import sys
+from pathlib import Path
+from typing import Any
+
+from swarm.bus.zenoh_bus import ZenohBus, make_config
+from swarm.config.types import Scenario
+from swarm.config.vocab import TimeMode
+from swarm.drivers.runtime.common import CONNECT_TIMEOUT_MS, install_stop_signals
+from swarm.drivers.runtime.launcher import ProcessFailed, open_swarm
+from swarm.outputs.run_folder import default_run_dir
+
+log = logging.getLogger(__name__)
+
+
+class ProgressLine:
+    """One live line on a terminal; a log line every 10 % elsewhere."""
+
+    def __init__(self, steps: int) -> None:
+        self.steps = steps
+        self.tty = sys.stderr.isatty()
+        self.last_decile = -1
+
+    def __call__(self, p: dict[str, Any]) -> None:
+        text = (
+            f"step {p['step']}/{self.steps}  t = {p['t_s']:.1f} s  "
+            f"targets found {len(p['found'])}/{p['targets']}  agents alive {len(p['alive'])}"
+        )
+        if self.tty:
+            sys.stderr.write("\r" + text + "   ")
+            sys.stderr.flush()
+        elif (decile := 10 * p["step"] // max(self.steps, 1)) > self.last_decile:
+            self.last_decile = decile
+            log.info("%s", text)
+
+    def close(self) -> None:
+        if self.tty:
+            sys.stderr.write("\n")
+
+
+async def run_zenoh(sc: Scenario, out: Path, mode: TimeMode, zenoh_config: str | None) -> dict[str, Any] | None:
+    """Run a swarm of processes; the summary, or None if a process failed."""
+    stop = asyncio.Event()
+    install_stop_signals(stop)
+    line = ProgressLine(sc.mission.steps)
+    try:
+        async with open_swarm(sc, out, mode, zenoh_config) as live:
+            finished = asyncio.create_task(live.wait_finished(float("inf"), line))
+            stopped = asyncio.create_task(stop.wait())
+            await asyncio.wait({finished, stopped}, return_when=asyncio.FIRST_COMPLETED)
+            line.close()
+            if not finished.done():
+                log.warning("interrupted: stopping the swarm")
+                finished.cancel()
+                await live.stop("interrupted")
+            else:
+                stopped.cancel()
+                finished.result()
+            return live.summary()
+    except ProcessFailed as e:
+        line.close()
+        log.error("%s", e)
+        return None
+    except FileNotFoundError:
+        log.error("the run ended without a summary; see the logs in %s", out / "logs")
+        return None
+
+
+async def serve_child(kind: str, args: argparse.Namespace, sc: Scenario) -> int:
+    """The world or one agent, connected to a router."""
+    from swarm.drivers.runtime.agent_proc import run_agent
+    from swarm.drivers.runtime.world_proc import run_world
+
+    connect = [args.connect] if args.connect else []
+    listen = [args.listen] if getattr(args, "listen", None) else []
+    mode = "router" if listen else "client"
+    conf = make_config(mode, connect, listen, args.zenoh_config, CONNECT_TIMEOUT_MS if connect else None)
+    bus = await ZenohBus.open_async(conf)
+    try:
+        if kind == "world":
+            out = Path(args.out) if args.out else default_run_dir(sc)
+            return await run_world(sc, args.run_id, bus, args.mode, out, args.t0, args.watch_launcher)
+        if args.id not in {u.id for u in sc.uavs}:
+            log.error("no UAV %r in the scenario", args.id)
+            return 2
+        return await run_agent(sc, args.id, args.run_id, bus, args.mode, args.watch_launcher)
+    finally:
+        await bus.aclose()
+
+
+async def serve_router(listen: str, zenoh_config: str | None) -> int:
+    """A Zenoh router until SIGINT or SIGTERM."""
+    stop = asyncio.Event()
+    install_stop_signals(stop)
+    bus = ZenohBus.open(make_config("router", listen=[listen], config_file=zenoh_config))
+    log.info("router listening on %s", listen)
+    try:
+        await stop.wait()
+    finally:
+        await bus.aclose()
+    return 0

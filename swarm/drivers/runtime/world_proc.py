@@ -1,0 +1,301 @@
+"""The world process: the world model and the recorder behind a bus.
+
+It waits until every UAV of the scenario is alive, then steps. Lockstep:
+publish each live UAV's observation of k, wait until it holds the command
+of k of every live UAV (a UAV whose liveliness token goes away is dead: it
+is not waited for, leaves the world at k, and the summary says so), record,
+advance. Realtime: tick every ``dt_s`` of wall time and use the newest
+command of each UAV, waiting for nobody. At the end it tells everyone to
+stop, collects the agents' final maps and counters, and writes the run
+folder.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from netem.model import LinkCounters
+from swarm.bus.base import Bus, Overflow
+from swarm.config.types import Scenario
+from swarm.config.vocab import TimeMode
+from swarm.core.camera import footprint_polygon
+from swarm.drivers.radio import counters_from_wire
+from swarm.drivers.runtime.common import (
+    STARTUP_TIMEOUT_S,
+    STEP_TIMEOUT_S,
+    BadInput,
+    Membership,
+    install_stop_signals,
+    wait_for,
+)
+from swarm.outputs.run_folder import write_run
+from swarm.protocol import keys, wire
+from swarm.protocol.messages import CmdMessage, CtlMessage, FinalMessage, ObsMessage
+from swarm.world.side import Settled, WorldSide
+
+log = logging.getLogger(__name__)
+PROGRESS_EVERY_S = 0.05  # the launcher's progress line and test conditions need no more
+FINAL_TIMEOUT_S = 5.0
+DONE = "done"  # the reason of the world's own stop message
+
+
+class WorldProcess:
+    def __init__(
+        self, sc: Scenario, run_id: str, bus: Bus, mode: TimeMode, out: Path, t0_wall_s: float, watch_launcher: bool
+    ) -> None:
+        self.sc, self.run, self.bus, self.mode, self.out = sc, run_id, bus, mode, out
+        self.t0_wall_s, self.watch_launcher = t0_wall_s, watch_launcher
+        self.side = WorldSide(sc, "zenoh")
+        self.side.recorder.mode = mode
+        self.uavs = sorted(u.id for u in sc.uavs)
+        self.bad = BadInput()
+        self.notify = asyncio.Event()
+        self.stop = asyncio.Event()
+        self.interrupted = False
+        self.cmds: dict[str, CmdMessage] = {}
+        self.finals: dict[str, FinalMessage] = {}
+        n = self.notify
+        self.cmd_sub = bus.subscribe(keys.all_of(run_id, "cmd"), 1 << 14, Overflow.DROP_NEWEST, n)
+        self.final_sub = bus.subscribe(keys.all_of(run_id, "final"), 256, Overflow.DROP_NEWEST, n)
+        self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
+        self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))
+        self.runtime: dict[str, Any] = {}
+        self._progress_news: dict[str, Any] = {}
+        self._progress_at = -math.inf
+
+    # --- inbound -------------------------------------------------------------
+    def _pump(self, step: int) -> None:
+        self.members.update()
+        if self.watch_launcher and "launcher" in self.members.dead and not self.stop.is_set():
+            log.warning("the launcher is gone: stopping")
+            self.stop.set()
+        for s in self.ctl_sub.drain():
+            msg = self.bad.decode("ctl", s)
+            if msg is not None and msg.op == "stop" and msg.reason != DONE and not self.stop.is_set():
+                log.info("asked to stop: %s", msg.reason)
+                self.interrupted = True
+                self.stop.set()
+        for s in self.cmd_sub.drain():
+            msg = self.bad.decode("cmd", s, claimed=lambda m: m.command.uav)
+            if msg is None:
+                continue
+            uid, k = msg.command.uav, msg.command.step
+            if self.mode == "lockstep" and k != step:
+                self.bad.drop("cmd", "stale", f"{uid} step {k} during step {step}")
+            elif uid in self.cmds and self.cmds[uid].command.step >= k:
+                self.bad.drop("cmd", "duplicate", f"{uid} step {k}")
+            else:
+                self.cmds[uid] = msg
+        for s in self.final_sub.drain():
+            msg = self.bad.decode("final", s, claimed=lambda m: m.uav)
+            if msg is not None:
+                self.finals[msg.uav] = msg
+
+    # --- the loop --------------------------------------------------------------
+    async def serve(self) -> None:
+        token = self.bus.declare_token(keys.alive(self.run, "world"))
+        try:
+            await wait_for(
+                self.notify,
+                self._everyone_here,
+                STARTUP_TIMEOUT_S,
+                lambda: f"{sorted(self._expected() - self.members.alive)} to come alive",
+            )
+            self.runtime["startup_s"] = time.time() - self.t0_wall_s if self.t0_wall_s else None
+            log.info("all %d agents alive: stepping (%s)", len(self.uavs), self.mode)  # tests wait for this line
+            started = time.perf_counter()
+            if self.mode == "lockstep":
+                await self._lockstep()
+            while self.mode == "realtime" and not self.side.done() and not self.stop.is_set():
+                await self._realtime_step()
+            wall_s = time.perf_counter() - started
+            self._publish_progress(force=True)  # the last step, whatever the rate limit held back
+            self.interrupted = self.stop.is_set()
+            self.bus.put(keys.ctl(self.run), wire.encode_ctl(CtlMessage("stop", self.side.step, DONE)))
+            await self._collect_finals()
+            self._write(wall_s)
+        finally:
+            token.undeclare()
+
+    def _expected(self) -> set[str]:
+        """Who must be alive before step 0: every agent, and the launcher that started us."""
+        return set(self.uavs) | ({"launcher"} if self.watch_launcher else set())
+
+    def _everyone_here(self) -> bool:
+        self._pump(-1)
+        return self._expected() <= self.members.alive or self.stop.is_set()
+
+    def _publish_obs(self) -> dict[str, Any]:
+        obs = self.side.observe()
+        live = tuple(sorted(obs))
+        k = self.side.step
+        for uid in live:
+            o = obs[uid]
+            msg = ObsMessage(uid, k, o.pose, o.gimbal, o.detections, live)
+            self.bus.put(keys.obs(self.run, uid), wire.encode_obs(msg))
+        return obs
+
+    async def _lockstep(self) -> None:
+        """The lockstep steps, pipelined: once step k's commands are in and
+        applied (:meth:`WorldSide.settle`), step k + 1's observations go out,
+        and step k's oracle fold and metrics are computed while the agents
+        compute step k + 1 (the same operations as in process, in another
+        order with respect to the agents only)."""
+        t0 = time.perf_counter()
+        obs: dict[str, Any] | None = self._publish_obs() if not self.side.done() else None
+        busy_s = time.perf_counter() - t0
+        while obs is not None and not self.stop.is_set():
+            k = self.side.step
+            t1 = time.perf_counter()
+            await self._await_cmds(k, obs)
+            t2 = time.perf_counter()
+            if self.stop.is_set():
+                break
+            for uid in sorted(set(obs) - set(self.cmds)):
+                log.warning("%s died at step %d", uid, k)
+                self.side.kill(uid)
+            settled = self._settle(obs)
+            self.cmds = {}
+            obs = self._publish_obs() if not self.side.done() and not self.stop.is_set() else None
+            self.side.measure(settled)
+            self._publish_progress()
+            # where a lockstep step's wall time goes: the world's own work, and its wait for the commands
+            busy_s += time.perf_counter() - t2
+            self.runtime["world_wait_s"] = self.runtime.get("world_wait_s", 0.0) + (t2 - t1)
+        self.runtime["world_busy_s"] = busy_s
+
+    async def _await_cmds(self, k: int, obs: dict[str, Any]) -> None:
+        def ready() -> bool:
+            self._pump(k)
+            return self.stop.is_set() or all(u in self.cmds or u in self.members.dead for u in obs)
+
+        what = lambda: f"the commands of step {k} from {sorted(set(obs) - set(self.cmds))}"  # noqa: E731
+        await wait_for(self.notify, ready, STEP_TIMEOUT_S, what)
+
+    async def _realtime_step(self) -> None:
+        k = self.side.step
+        loop = asyncio.get_running_loop()
+        tick_end = loop.time() + self.sc.mission.dt_s
+        obs = self._publish_obs()
+        while (left := tick_end - loop.time()) > 0 and not self.stop.is_set():
+            self.notify.clear()
+            self._pump(k)
+            try:
+                await asyncio.wait_for(self.notify.wait(), left)
+            except TimeoutError:
+                pass
+        self._pump(k)
+        for uid in sorted(obs):
+            if uid in self.members.dead:
+                self.side.kill(uid)
+        self.side.measure(self._settle({u: o for u, o in obs.items() if u not in self.members.dead}))
+        self._publish_progress()
+
+    def _settle(self, obs: dict[str, Any]) -> Settled:
+        """:meth:`WorldSide.settle` of the step with the commands heard for
+        ``obs``: in lockstep only the UAVs that sent one are observed, in
+        realtime every live UAV is (one without a command holds course)."""
+        cmds = {u: m for u, m in self.cmds.items() if u in obs}
+        return self.side.settle(
+            {u: obs[u] for u in cmds} if self.mode == "lockstep" else obs,
+            {u: m.command for u, m in cmds.items()},
+            {u: m.report for u, m in cmds.items()},
+        )
+
+    def _publish_progress(self, force: bool = False) -> None:
+        """The progress message, at most every PROGRESS_EVERY_S of wall time
+        unless something other than the step and time changed (a target
+        found, a mode, an agent gone, the search done) or ``force``."""
+        rec = self.side.recorder
+        last = rec.rows[-1] if rec.rows else {"agents": {}}
+        body = {
+            "step": self.side.step,
+            "t_s": self.side.step * self.sc.mission.dt_s,
+            "found": sorted(rec.first_detection),
+            "targets": len(rec.target_ids),
+            "alive": sorted(u for u, b in self.side.world.state.uavs.items() if b.alive),
+            "modes": {u: a["mode"] for u, a in last["agents"].items()},
+            "all_found": rec.all_found_step is not None,
+            "search_done": rec.search_done_step is not None,
+        }
+        news = {k: v for k, v in body.items() if k not in ("step", "t_s")}
+        now = time.perf_counter()
+        if not force and news == self._progress_news and now - self._progress_at < PROGRESS_EVERY_S:
+            return
+        self._progress_news, self._progress_at = news, now
+        self.bus.put(keys.progress(self.run), wire.encode_progress(body))
+
+    async def _collect_finals(self) -> None:
+        """Wait for the final message of every UAV still in the world. Its
+        liveliness token may vanish before its final message arrives, so
+        only the timeout ends the wait for one that never sends it."""
+
+        def ready() -> bool:
+            self._pump(self.side.step)
+            return all(u in self.finals for u in self._alive_uavs())
+
+        try:
+            await wait_for(self.notify, ready, FINAL_TIMEOUT_S, lambda: "the agents' final maps")
+        except RuntimeError as e:
+            log.warning("%s", e)
+
+    def _alive_uavs(self) -> list[str]:
+        return [u for u, b in self.side.world.state.uavs.items() if b.alive]
+
+    def _write(self, wall_s: float) -> None:
+        rec = self.side.recorder
+        finals = {u: f.q for u, f in self.finals.items()}
+        summary = rec.summary(wall_s, self.interrupted, finals, self.side.oracle.q)
+        bad = dict(self.bad.counts)
+        for f in self.finals.values():
+            for name, n in f.bad_input.items():
+                bad[name] = bad.get(name, 0) + n
+        summary["comm"] = LinkCounters.merge(*(counters_from_wire(f.comm) for f in self.finals.values())).as_dict()
+        summary["bad_input"] = dict(sorted(bad.items()))
+        summary["runtime"] = {
+            **self.runtime,
+            **_latency(self.finals),
+            "agent_busy_s": {u: f.stats.get("busy_s") for u, f in sorted(self.finals.items())},
+            "agent_prepared_steps": {u: f.stats.get("prepared_steps") for u, f in sorted(self.finals.items())},
+        }
+        maps = {u: f.q for u, f in self.finals.items()}
+        write_run(self.out, self.sc, summary, rec.rows, maps, self._footprints())
+        log.info("run folder written: %s", self.out)
+
+    def _footprints(self) -> dict[str, np.ndarray]:
+        out = {}
+        for uid, body in self.side.world.state.uavs.items():
+            if body.alive:
+                spec = self.side.world.specs[uid]
+                out[uid] = footprint_polygon(body.camera(), math.radians(spec.camera.fov_deg), spec.camera.range_m)
+        return out
+
+
+def _latency(finals: dict[str, FinalMessage]) -> dict[str, float | None]:
+    """Radio latency percentiles over the agents (the worst agent's p50 and p99)."""
+    p50 = [f.stats["radio_latency_p50_ms"] for f in finals.values() if "radio_latency_p50_ms" in f.stats]
+    p99 = [f.stats["radio_latency_p99_ms"] for f in finals.values() if "radio_latency_p99_ms" in f.stats]
+    return {
+        "radio_latency_p50_ms": max(p50) if p50 else None,
+        "radio_latency_p99_ms": max(p99) if p99 else None,
+    }
+
+
+async def run_world(
+    sc: Scenario, run_id: str, bus: Bus, mode: TimeMode, out: Path, t0_wall_s: float = 0.0, watch_launcher: bool = False
+) -> int:
+    world = WorldProcess(sc, run_id, bus, mode, out, t0_wall_s, watch_launcher)
+    install_stop_signals(world.stop)
+    try:
+        await world.serve()
+    except RuntimeError as e:
+        log.error("world: %s", e)
+        return 1
+    return 0

@@ -1,0 +1,1 @@
+"""The outputs: the run folder (written atomically) and its figures."""

@@ -1,0 +1,99 @@
+"""The run folder: resolved scenario, summary, timeline and figure.
+
+Every file is written atomically (a temporary file in the same folder, then
+``os.replace``), so a reader never sees half a file and an interrupted run
+leaves complete files or none.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+from swarm.config import loader as scn
+from swarm.config.types import Scenario
+
+SUMMARY = "summary.json"
+TIMELINE = "timeline.jsonl"
+SCENARIO = "scenario.toml"
+FIGURE = "mission.png"
+
+
+def default_run_dir(sc: Scenario, root: str = "runs") -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    base = Path(root) / f"{stamp}-{sc.name}-s{sc.seed}"
+    path, n = base, 1
+    while path.exists():
+        n += 1
+        path = base.with_name(f"{base.name}-{n}")
+    return path
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def write_json_atomic(path: Path, obj: Any) -> None:
+    write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
+
+
+def write_lines_atomic(path: Path, rows: Iterable[Mapping[str, Any]]) -> None:
+    write_text_atomic(path, "".join(json.dumps(r, separators=(",", ":")) + "\n" for r in rows))
+
+
+def write_run(
+    out: Path,
+    sc: Scenario,
+    summary: Mapping[str, Any],
+    rows: list[dict[str, Any]],
+    maps: Mapping[str, np.ndarray],
+    footprints: Mapping[str, np.ndarray],
+) -> None:
+    from swarm.outputs.figures import (
+        draw_mission,  # matplotlib: imported only when a figure is drawn
+    )
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out / SCENARIO, scn.to_toml(sc))
+    write_lines_atomic(out / TIMELINE, rows)
+    draw_mission(str(out / FIGURE), sc, rows, maps, footprints)
+    write_json_atomic(out / SUMMARY, summary)
+
+
+def result_paragraph(summary: Mapping[str, Any]) -> str:
+    """The one-paragraph result the CLI prints."""
+    parts = []
+    st = summary["search_time_s"]
+    parts.append(f"Search done at {st:.1f} s." if st is not None else "Search not done.")
+    n = len(summary["targets"])
+    if summary["all_found"]:
+        parts.append(f"All {n} targets found by {summary['time_to_find_all_s']:.1f} s.")
+    else:
+        found = sum(t["first_detected_s"] is not None for t in summary["targets"])
+        parts.append(f"{found} of {n} targets found.")
+    for t in summary["targets"]:
+        if t["first_detected_s"] is not None:
+            parts.append(f"{t['id']} first seen at {t['first_detected_s']:.1f} s by {t['first_detected_by']}.")
+        else:
+            parts.append(f"{t['id']} never seen.")
+    modes = ", ".join(f"{a['id']} {a['final_mode']} ({a['tracks']} tracks)" for a in summary["agents"])
+    parts.append(f"At the end: {modes}.")
+    wall = summary["wall_time_s"]
+    factor = summary["sim_time_s"] / wall if wall > 0 else float("inf")
+    parts.append(
+        f"{summary['steps']} steps, {summary['sim_time_s']:.1f} s simulated in {wall:.2f} s of wall time "
+        f"({factor:.0f}x real time, runner {summary['runner']})."
+    )
+    if summary.get("interrupted"):
+        parts.append("INTERRUPTED: the run stopped early.")
+    return " ".join(parts)

@@ -1,0 +1,122 @@
+"""Values that pass between the world and the UAVs, and between UAVs.
+
+Frozen and plain, so that the in-process driver and the wire
+(:mod:`swarm.protocol.wire`) carry exactly the same things. Angles in radians; positions in metres in the map
+frame (origin at the lower-left corner).
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+
+from swarm.config.vocab import UavMode
+
+
+@dataclass(frozen=True)
+class Pose:
+    x_m: float
+    y_m: float
+    h_m: float
+    heading_rad: float
+
+    @property
+    def xy(self) -> np.ndarray:
+        return np.array([self.x_m, self.y_m])
+
+
+@dataclass(frozen=True)
+class Gimbal:
+    pan_rad: float  # relative to the heading
+    tilt_rad: float  # from nadir
+
+
+@dataclass(frozen=True, eq=False)
+class ObsRecord:
+    """One UAV's observation of one step: what its camera saw.
+
+    The footprint is not stored: it is recomputed from pose and gimbal, so a
+    record is small and every receiver derives the same cells.
+    ``detections`` has shape (N, 2) and carries no target identity.
+    """
+
+    origin: str
+    seq: int
+    step: int
+    pose: Pose
+    gimbal: Gimbal
+    detections: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class MapCells:
+    """Cells of a map in log-odds: flat indices (int64) and values (float64)."""
+
+    shape: tuple[int, int]
+    index: np.ndarray
+    log_odds: np.ndarray
+    degree: int = -1  # consensus: the neighbours the sender averaged with at this step (-1: unknown)
+
+
+@dataclass(frozen=True, eq=False)
+class RadioBundle:
+    """The one radio message a UAV sends each step (DESIGN.md section 2).
+
+    What it carries depends on the fusion strategy: observation ``records``
+    (its own, or relayed), a ``digest`` of the records it holds (per origin,
+    the highest contiguous sequence number), and ``cells`` of its map.
+    """
+
+    sender: str
+    step: int
+    pose: Pose
+    mode: UavMode
+    records: tuple[ObsRecord, ...]
+    digest: tuple[tuple[str, int], ...] = ()
+    cells: MapCells | None = None
+
+    @property
+    def own(self) -> ObsRecord | None:
+        """The sender's own record of the bundle's step, if it carries it."""
+        return sender_record(self.sender, self.step, self.records)
+
+    @property
+    def carries_pose(self) -> bool:
+        """Its own record is at its pose: the wire leaves the pose out."""
+        own = self.own
+        return own is not None and own.pose == self.pose
+
+
+def sender_record(sender: str, step: int, records: tuple[ObsRecord, ...]) -> ObsRecord | None:
+    """Among ``records``, the one ``sender`` made at ``step`` (None if absent)."""
+    return next((r for r in records if r.origin == sender and r.step == step), None)
+
+
+@dataclass(frozen=True)
+class Command:
+    """A UAV's command to its autopilot and gimbal for one step."""
+
+    uav: str
+    step: int
+    heading_rad: float  # desired; the airframe turns toward it at its limit
+    pan_rad: float
+    tilt_rad: float
+
+
+def own_record(uav_id: str, step: int, pose: Pose, gimbal: Gimbal, detections: np.ndarray) -> ObsRecord:
+    """A UAV's record of one step: one a step, so its sequence number is the step.
+
+    CHOICE: its numbers are rounded to float32 (at most 0.25 mm at 2.5 km,
+    1e-7 rad), so the wire carries them in half the bytes and every holder,
+    the UAV itself included, folds exactly the same values."""
+    head = (pose.x_m, pose.y_m, pose.h_m, pose.heading_rad, gimbal.pan_rad, gimbal.tilt_rad)
+    try:  # struct's float32 packing rounds to nearest, as numpy's cast does
+        r = list(struct.unpack("<6f", struct.pack("<6f", *head)))
+    except OverflowError:  # beyond float32's range: numpy's cast (to inf)
+        r = [float(v) for v in np.array(head).astype(np.float32)]
+    dets = np.asarray(detections, dtype=float).reshape(-1, 2)
+    if len(dets):
+        dets = dets.astype(np.float32).astype(float)
+    return ObsRecord(uav_id, step, step, Pose(*r[:4]), Gimbal(r[4], r[5]), dets)

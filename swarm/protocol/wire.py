@@ -1,0 +1,475 @@
+"""The wire: msgpack, one schema per message kind, validated on decode.
+
+Every message is a msgpack map with ``v`` (the schema version) and ``k``
+(the kind). :func:`decode` turns bytes into the same frozen values the
+in-process driver passes around, or raises :class:`WireError` with a
+``cause`` (``oversize``, ``undecodable``, ``version``, ``schema``,
+``nonfinite``): the peer sent garbage, and the caller counts and drops it
+(like h11's ``RemoteProtocolError``, converted at this one boundary).
+Floats travel as float64, so values survive the trip bit for bit; the
+numbers of an observation record travel as one little-endian float32 block
+when every one of them is exactly a float32 (the brain rounds its records so:
+``agents.brain.own_record``), as float64 otherwise: lossless either way.
+A radio bundle leaves out its pose when it carries its sender's own record of
+its step at that pose, its mode travels as an index into ``MODES``, and its
+wall-clock send time only when there is one (realtime mode).
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import zlib
+from typing import Any, Callable, Literal, overload
+
+import msgpack
+import numpy as np
+
+from swarm.config.vocab import MODES, UavMode
+from swarm.protocol.messages import (
+    AgentReport,
+    CmdMessage,
+    CtlMessage,
+    FinalMessage,
+    Hello,
+    ObsMessage,
+)
+from swarm.protocol.records import (
+    Command,
+    Gimbal,
+    MapCells,
+    ObsRecord,
+    Pose,
+    RadioBundle,
+    sender_record,
+)
+
+VERSION = 2
+MAX_BYTES = 1 << 20  # 1 MiB; a final map message may be larger, see MAX_FINAL_BYTES
+MAX_FINAL_BYTES = 64 << 20
+MAX_ITEMS = 10_000
+MAX_CELLS = 1 << 24  # 4096 x 4096
+
+
+class WireError(ValueError):
+    def __init__(self, cause: str, detail: str) -> None:
+        self.cause, self.detail = cause, detail
+        super().__init__(f"{cause}: {detail}")
+
+
+# ------------------------------------------------------------------ encode
+def _pose(p: Pose) -> list[float]:
+    return [float(p.x_m), float(p.y_m), float(p.h_m), float(p.heading_rad)]
+
+
+def _gimbal(g: Gimbal) -> list[float]:
+    return [float(g.pan_rad), float(g.tilt_rad)]
+
+
+def _points(a: np.ndarray) -> list[list[float]]:
+    return [[float(x), float(y)] for x, y in np.asarray(a, dtype=float).reshape(-1, 2)]
+
+
+def _float32_block(values: tuple[float, ...]) -> bytes | None:
+    """The values as little-endian float32, if every one is exactly a float32."""
+    fmt = f"<{len(values)}f"
+    try:
+        block = struct.pack(fmt, *values)
+    except OverflowError:
+        return None
+    return block if struct.unpack(fmt, block) == values else None
+
+
+def _record(r: ObsRecord) -> list[Any]:
+    """[origin, seq, step, numbers] or, not float32-exact, [origin, seq, step, numbers, 8];
+    numbers: x, y, h, heading, pan, tilt, then the detections' x, y."""
+    p, g = r.pose, r.gimbal
+    nums = (float(p.x_m), float(p.y_m), float(p.h_m), float(p.heading_rad), float(g.pan_rad), float(g.tilt_rad))
+    if len(r.detections):
+        nums += tuple(np.asarray(r.detections, dtype=float).ravel().tolist())
+    block = _float32_block(nums)
+    if block is not None:
+        return [r.origin, r.seq, r.step, block]
+    return [r.origin, r.seq, r.step, struct.pack(f"<{len(nums)}d", *nums), 8]
+
+
+def _pose32(p: Pose) -> list[float] | bytes:
+    """A float32 block if every number is float32-exact, else float64 numbers."""
+    block = _float32_block(tuple(_pose(p)))
+    return block if block is not None else _pose(p)
+
+
+def _mode(mode: UavMode) -> int:
+    return MODES.index(mode)
+
+
+def _map(q: np.ndarray) -> dict[str, Any]:
+    """A map as bytes: zlib-compressed little-endian float64 (mostly 0.5: compresses well)."""
+    a = np.ascontiguousarray(q, dtype="<f8")
+    return {"sh": list(a.shape), "z": zlib.compress(a.tobytes(), 1)}
+
+
+def _cells(c: MapCells) -> dict[str, Any]:
+    idx = np.ascontiguousarray(c.index, dtype="<i8").tobytes()
+    val = np.ascontiguousarray(c.log_odds, dtype="<f8").tobytes()
+    return {"sh": list(c.shape), "i": zlib.compress(idx, 1), "v": zlib.compress(val, 1), "d": int(c.degree)}
+
+
+def _pack(kind: str, body: dict[str, Any]) -> bytes:
+    return msgpack.packb({"v": VERSION, "k": kind, **body}, use_bin_type=True)
+
+
+def encode_obs(m: ObsMessage) -> bytes:
+    body = {"u": m.uav, "s": m.step, "p": _pose(m.pose), "g": _gimbal(m.gimbal), "d": _points(m.detections)}
+    return _pack("obs", {**body, "l": list(m.live)})
+
+
+def encode_cmd(m: CmdMessage) -> bytes:
+    c, r = m.command, m.report
+    report: dict[str, Any] = {"m": r.mode, "t": [list(t) for t in r.tracks], "h": r.map_crc32}
+    if r.map_entropy_bits is not None:
+        report["e"] = r.map_entropy_bits
+    report["b"] = r.radio_bytes
+    if r.radio_kinds is not None:
+        report["bk"] = list(r.radio_kinds)
+    if r.q is not None:
+        report["q"] = _map(r.q)
+    return _pack("cmd", {"u": c.uav, "s": c.step, "c": [c.heading_rad, c.pan_rad, c.tilt_rad], "r": report})
+
+
+def encode_radio(b: RadioBundle, sent_wall_s: float = 0.0) -> bytes:
+    body: dict[str, Any] = {"u": b.sender, "s": b.step, "m": _mode(b.mode), "r": [_record(r) for r in b.records]}
+    if not b.carries_pose:
+        body["p"] = _pose32(b.pose)
+    if b.digest:
+        body["dg"] = [[o, int(n)] for o, n in b.digest]
+    if b.cells is not None:
+        body["mc"] = _cells(b.cells)
+    if sent_wall_s:
+        body["w"] = float(sent_wall_s)
+    return _pack("radio", body)
+
+
+def radio_parts(b: RadioBundle) -> tuple[int, int, int, int]:
+    """Bytes of a bundle's parts as :func:`encode_radio` writes them (keys
+    included): its own records, relayed records, digest and map cells (the
+    header is the rest: ids, step, mode, pose, framing)."""
+    own_record, own, relayed = b.own, 0, 0
+    for r in b.records:
+        n = len(msgpack.packb(_record(r), use_bin_type=True))
+        if r is own_record:
+            own += n
+        else:
+            relayed += n
+    digest = 3 + len(msgpack.packb([[o, int(n)] for o, n in b.digest])) if b.digest else 0
+    cells = 3 + len(msgpack.packb(_cells(b.cells), use_bin_type=True)) if b.cells is not None else 0
+    return own, relayed, digest, cells
+
+
+def encode_hello(m: Hello) -> bytes:
+    return _pack("hello", {"u": m.uav})
+
+
+def encode_ctl(m: CtlMessage) -> bytes:
+    return _pack("ctl", {"o": m.op, "s": m.step, "why": m.reason})
+
+
+def encode_final(m: FinalMessage) -> bytes:
+    body = {"u": m.uav, "s": m.step, "q": _map(m.q), "bad": m.bad_input}
+    return _pack("final", {**body, "st": {k: float(v) for k, v in m.stats.items()}, "c": m.comm})
+
+
+def encode_progress(body: dict[str, Any]) -> bytes:
+    return _pack("progress", body)
+
+
+# ------------------------------------------------------------------ decode
+def _num(x: Any, what: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        raise WireError("schema", f"{what}: expected a number, got {type(x).__name__}")
+    if not math.isfinite(x):
+        raise WireError("nonfinite", f"{what}: {x}")
+    return float(x)
+
+
+def _int(x: Any, what: str, lo: int = 0) -> int:
+    if isinstance(x, bool) or not isinstance(x, int) or x < lo:
+        raise WireError("schema", f"{what}: expected an integer >= {lo}, got {x!r}")
+    return x
+
+
+def _str(x: Any, what: str) -> str:
+    if not isinstance(x, str) or not 0 < len(x) <= 128:
+        raise WireError("schema", f"{what}: expected a short string, got {type(x).__name__}")
+    return x
+
+
+def _list(x: Any, what: str, n: int | None = None) -> list[Any]:
+    if not isinstance(x, list) or len(x) > MAX_ITEMS or (n is not None and len(x) != n):
+        raise WireError("schema", f"{what}: expected a list{f' of {n}' if n else ''}")
+    return x
+
+
+def _vec(x: Any, what: str, n: int) -> list[float]:
+    return [_num(v, what) for v in _list(x, what, n)]
+
+
+def _dpose(x: Any) -> Pose:
+    return Pose(*_vec(x, "pose", 4))
+
+
+def _dgimbal(x: Any) -> Gimbal:
+    return Gimbal(*_vec(x, "gimbal", 2))
+
+
+def _dpoints(x: Any) -> np.ndarray:
+    pts = [_vec(p, "detection", 2) for p in _list(x, "detections")]
+    return np.array(pts, dtype=float).reshape(-1, 2)
+
+
+def _drecord(x: Any) -> ObsRecord:
+    items = _list(x, "record")
+    if len(items) not in (4, 5) or (len(items) == 5 and items[4] != 8):
+        raise WireError("schema", "record: expected [origin, seq, step, numbers(, 8)]")
+    raw, width = items[3], 4 if len(items) == 4 else 8
+    if not isinstance(raw, bytes) or len(raw) % (2 * width) or not 6 * width <= len(raw) <= 8 * MAX_ITEMS:
+        raise WireError("schema", "record numbers: expected 6 + 2 n numbers")
+    nums = np.frombuffer(raw, dtype="<f4" if width == 4 else "<f8").astype(float)
+    if not np.all(np.isfinite(nums)):
+        raise WireError("nonfinite", "record")
+    head = [float(v) for v in nums[:6]]
+    return ObsRecord(
+        _str(items[0], "origin"), _int(items[1], "seq"), _int(items[2], "step"),
+        Pose(*head[:4]), Gimbal(*head[4:]), nums[6:].reshape(-1, 2),
+    )
+
+
+def _dmode(x: Any) -> UavMode:
+    """A mode: its number in MODES, or its name."""
+    if isinstance(x, int) and not isinstance(x, bool):
+        if not 0 <= x < len(MODES):
+            raise WireError("schema", f"mode: no mode number {x}")
+        return MODES[x]
+    name = _str(x, "mode")
+    for mode in MODES:
+        if mode == name:
+            return mode
+    raise WireError("schema", f"mode: no mode {name!r}")
+
+
+def _bundle_pose(m: dict[str, Any], sender: str, step: int, records: tuple[ObsRecord, ...]) -> Pose:
+    if isinstance(m.get("p"), bytes):
+        if len(m["p"]) != 16:
+            raise WireError("schema", "pose: expected 4 float32")
+        nums = np.frombuffer(m["p"], dtype="<f4").astype(float)
+        return Pose(*(_num(float(v), "pose") for v in nums))
+    if "p" in m:
+        return _dpose(m["p"])
+    own = sender_record(sender, step, records)
+    if own is None:
+        raise WireError("schema", "missing field 'p' (and no own record of the step)")
+    return own.pose
+
+
+def _dobs(m: dict[str, Any]) -> ObsMessage:
+    live = tuple(_str(x, "live") for x in _list(m["l"], "live"))
+    return ObsMessage(
+        _str(m["u"], "uav"), _int(m["s"], "step"), _dpose(m["p"]), _dgimbal(m["g"]), _dpoints(m["d"]), live
+    )
+
+
+def _track(x: Any) -> tuple[str, float, float, float]:
+    t = _list(x, "track", 4)
+    x_m, y_m, sigma_m = _vec(t[1:], "track", 3)
+    return _str(t[0], "track id"), x_m, y_m, sigma_m
+
+
+def _dcmd(m: dict[str, Any]) -> CmdMessage:
+    uav, step = _str(m["u"], "uav"), _int(m["s"], "step")
+    heading, pan, tilt = _vec(m["c"], "command", 3)
+    r = m["r"]
+    if not isinstance(r, dict):
+        raise WireError("schema", "report: expected a map")
+    tracks = tuple(_track(x) for x in _list(r["t"], "tracks"))
+    q = _dmap(r["q"]) if "q" in r else None
+    kinds = None
+    if "bk" in r:
+        own, relayed, digest, cells = (_int(x, "bytes by kind") for x in _list(r["bk"], "bytes by kind", 4))
+        kinds = (own, relayed, digest, cells)
+    report = AgentReport(
+        uav, step, _dmode(r["m"]), tracks, _str(r["h"], "digest"),
+        _num(r["e"], "entropy") if "e" in r else None, _int(r["b"], "bytes"), kinds, q,
+    )
+    return CmdMessage(Command(uav, step, heading, pan, tilt), report)
+
+
+def _unzip(raw: Any, n_bytes: int, what: str) -> bytes:
+    if not isinstance(raw, bytes):
+        raise WireError("schema", f"{what}: expected bytes")
+    try:
+        out = zlib.decompressobj().decompress(raw, n_bytes + 1)
+    except zlib.error:
+        raise WireError("undecodable", f"{what}: not zlib") from None
+    if len(out) != n_bytes:
+        raise WireError("schema", f"{what}: wrong byte count")
+    return out
+
+
+def _shape(x: Any) -> tuple[int, int]:
+    ny, nx = (_int(n, "shape", 1) for n in _list(x, "shape", 2))
+    if ny * nx > MAX_CELLS:
+        raise WireError("oversize", f"map of {ny} x {nx} cells")
+    return ny, nx
+
+
+def _dmap(x: Any) -> np.ndarray:
+    if not isinstance(x, dict):
+        raise WireError("schema", "map: expected a map")
+    shape = _shape(x["sh"])
+    q = np.frombuffer(_unzip(x["z"], 8 * shape[0] * shape[1], "map"), dtype="<f8").reshape(shape).astype(np.float64)
+    if not np.all(np.isfinite(q)):
+        raise WireError("nonfinite", "map")
+    return q
+
+
+def _dcells(x: Any) -> MapCells:
+    if not isinstance(x, dict):
+        raise WireError("schema", "cells: expected a map")
+    shape = _shape(x["sh"])
+    if not isinstance(x["i"], bytes):
+        raise WireError("schema", "cell index: expected bytes")
+    try:  # at most one index per cell: a bound on what decompression may produce
+        raw = zlib.decompressobj().decompress(x["i"], 8 * shape[0] * shape[1] + 1)
+    except zlib.error:
+        raise WireError("undecodable", "cell index: not zlib") from None
+    if len(raw) % 8 or len(raw) > 8 * shape[0] * shape[1]:
+        raise WireError("schema", "cell index: wrong byte count")
+    index = np.frombuffer(raw, dtype="<i8").astype(np.int64)
+    n = len(index)
+    values = np.frombuffer(_unzip(x["v"], 8 * n, "cell values"), dtype="<f8").astype(np.float64)
+    if np.any((index < 0) | (index >= shape[0] * shape[1])):
+        raise WireError("schema", "cells: index out of the map")
+    if not np.all(np.isfinite(values)):
+        raise WireError("nonfinite", "cells")
+    return MapCells(shape, index, values, _int(x.get("d", -1), "cells degree", -1))
+
+
+def _dradio(m: dict[str, Any]) -> tuple[RadioBundle, float]:
+    records = tuple(_drecord(r) for r in _list(m["r"], "records"))
+    pairs = (_list(x, "digest", 2) for x in _list(m.get("dg", []), "digest"))
+    digest = tuple((_str(d[0], "origin"), _int(d[1], "seq", -1)) for d in pairs)
+    cells = _dcells(m["mc"]) if "mc" in m else None
+    sender, step, mode = _str(m["u"], "sender"), _int(m["s"], "step"), _dmode(m["m"])
+    pose = _bundle_pose(m, sender, step, records)
+    bundle = RadioBundle(sender, step, pose, mode, records, digest, cells)
+    return bundle, _num(m.get("w", 0.0), "sent time")
+
+
+def _dradio_or_hello(m: dict[str, Any]) -> tuple[RadioBundle, float] | Hello:
+    return Hello(_str(m["u"], "uav")) if m["k"] == "hello" else _dradio(m)
+
+
+def _dctl(m: dict[str, Any]) -> CtlMessage:
+    return CtlMessage(_str(m["o"], "op"), _int(m["s"], "step"), str(m.get("why", "")))
+
+
+def _dfinal(m: dict[str, Any]) -> FinalMessage:
+    q = _dmap(m["q"])
+    bad = m.get("bad", {})
+    if not isinstance(bad, dict):
+        raise WireError("schema", "bad-input counts: expected a map")
+    stats = m.get("st", {})
+    if not isinstance(stats, dict):
+        raise WireError("schema", "stats: expected a map")
+    counts = {_str(k, "bad-input kind"): _int(v, "bad-input count") for k, v in bad.items()}
+    stat = {str(k): _num(v, "stat") for k, v in stats.items()}
+    return FinalMessage(_str(m["u"], "uav"), _int(m["s"], "step"), q, counts, stat, _dcomm(m.get("c", {})))
+
+
+def _dcomm(c: Any) -> dict[str, Any]:
+    """Per-link counters: {"a->b": {sent, delivered, duplicated, bytes_sent: int,
+    dropped: {cause: int}, lat: [seconds]}}."""
+    if not isinstance(c, dict):
+        raise WireError("schema", "comm: expected a map")
+    out: dict[str, Any] = {}
+    for name, t in c.items():
+        if not isinstance(t, dict) or not isinstance(t.get("dropped"), dict):
+            raise WireError("schema", f"comm {name!r}: expected a map with 'dropped'")
+        counts = {k: _int(t[k], k) for k in ("sent", "delivered", "duplicated", "bytes_sent")}
+        dropped = {_str(k, "cause"): _int(v, "dropped") for k, v in t["dropped"].items()}
+        lat = [_num(x, "latency") for x in _list(t["lat"], "latencies")]
+        out[_str(name, "link")] = {**counts, "dropped": dropped, "lat": lat}
+    return out
+
+
+def _dprogress(m: dict[str, Any]) -> dict[str, Any]:
+    modes = m["modes"]
+    if not isinstance(modes, dict):
+        raise WireError("schema", "modes: expected a map")
+    for flag in ("all_found", "search_done"):
+        if not isinstance(m[flag], bool):
+            raise WireError("schema", f"{flag}: expected a bool")
+    return {
+        "step": _int(m["step"], "step"),
+        "t_s": _num(m["t_s"], "t_s"),
+        "found": [_str(x, "found") for x in _list(m["found"], "found")],
+        "targets": _int(m["targets"], "targets"),
+        "alive": [_str(x, "alive") for x in _list(m["alive"], "alive")],
+        "modes": {_str(k, "uav"): _str(v, "mode") for k, v in modes.items()},
+        "all_found": m["all_found"],
+        "search_done": m["search_done"],
+    }
+
+
+Message = ObsMessage | CmdMessage | tuple[RadioBundle, float] | Hello | CtlMessage | FinalMessage | dict[str, Any]
+DECODERS: dict[str, Callable[[dict[str, Any]], Message]] = {
+    "obs": _dobs,
+    "cmd": _dcmd,
+    "radio": _dradio_or_hello,
+    "ctl": _dctl,
+    "final": _dfinal,
+    "progress": _dprogress,
+}
+
+
+Kind = Literal["obs", "cmd", "radio", "ctl", "final", "progress"]
+KINDS_ON_KEY = {"radio": ("radio", "hello")}  # a radio key carries bundles and, at start-up, greetings
+
+
+@overload
+def decode(kind: Literal["obs"], payload: bytes) -> ObsMessage: ...
+@overload
+def decode(kind: Literal["cmd"], payload: bytes) -> CmdMessage: ...
+@overload
+def decode(kind: Literal["radio"], payload: bytes) -> tuple[RadioBundle, float] | Hello: ...
+@overload
+def decode(kind: Literal["ctl"], payload: bytes) -> CtlMessage: ...
+@overload
+def decode(kind: Literal["final"], payload: bytes) -> FinalMessage: ...
+@overload
+def decode(kind: Literal["progress"], payload: bytes) -> dict[str, Any]: ...
+@overload
+def decode(kind: Kind, payload: bytes) -> Message: ...
+def decode(kind: Kind, payload: bytes) -> Message:
+    """Decode one message of ``kind``; raise WireError for anything else.
+    A radio message decodes to its bundle and its wall-clock send time (0.0
+    in lockstep)."""
+    limit = MAX_FINAL_BYTES if kind == "final" else MAX_BYTES
+    if len(payload) > limit:
+        raise WireError("oversize", f"{len(payload)} bytes > {limit}")
+    try:
+        m = msgpack.unpackb(payload, raw=False, strict_map_key=True)
+    except Exception as e:  # msgpack raises several types for bad bytes
+        raise WireError("undecodable", type(e).__name__) from None
+    if not isinstance(m, dict):
+        raise WireError("undecodable", "not a map")
+    if type(m.get("v")) is not int or m["v"] != VERSION:
+        raise WireError("version", f"version {m.get('v')!r}, expected {VERSION}")
+    if m.get("k") not in KINDS_ON_KEY.get(kind, (kind,)):
+        raise WireError("schema", f"kind {m.get('k')!r}, expected {kind!r}")
+    try:
+        return DECODERS[kind](m)
+    except (KeyError, TypeError, IndexError, ValueError, OverflowError) as e:
+        if isinstance(e, WireError):
+            raise
+        raise WireError("schema", f"{type(e).__name__}: {e}") from None

@@ -1,0 +1,91 @@
+"""The world's side of a step, stepped the same way by both drivers.
+
+:class:`WorldSide` holds the world model, the recorder and the oracle (the
+fold of every observation: what perfect fusion would hold). Each step a
+driver gives it the UAVs' commands and reports; :meth:`WorldSide.settle`
+records the step and moves the world to k + 1 (what the next step waits
+for), :meth:`WorldSide.measure` folds the oracle and takes the step's
+metrics (which the Zenoh world does while the agents compute k + 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from agents.belief import Belief, BeliefModel
+from swarm.config.types import Scenario
+from swarm.config.vocab import Runner
+from swarm.protocol.messages import AgentReport
+from swarm.protocol.records import Command, ObsRecord, own_record
+from swarm.world.model import UavObservation, World
+from swarm.world.recorder import Recorder, Truth
+
+
+@dataclass(frozen=True)
+class Settled:
+    """A step settled by :meth:`WorldSide.settle`, to be measured."""
+
+    truth: Truth
+    reports: dict[str, AgentReport]
+    records: list[ObsRecord]  # the step's observations, in id order: the oracle's fold
+
+
+class WorldSide:
+    """The world and the recorder, stepped the same way by both drivers."""
+
+    def __init__(
+        self, scenario: Scenario, runner: Runner, model: BeliefModel | None = None, timeline: bool = True
+    ) -> None:
+        self.world = World(scenario)
+        self.recorder = Recorder(scenario, runner, timeline=timeline)
+        self.model = model or BeliefModel.from_scenario(scenario)
+        self.oracle = Belief.initial(self.model)  # the fold of every observation: what perfect fusion holds
+
+    @property
+    def step(self) -> int:
+        return self.world.state.step
+
+    def observe(self) -> dict[str, UavObservation]:
+        return self.world.observe()
+
+    def settle(
+        self,
+        observations: dict[str, UavObservation],
+        commands: dict[str, Command],
+        reports: dict[str, AgentReport],
+    ) -> Settled:
+        """Record step k's truth and reports, then apply the commands: k -> k + 1.
+
+        This is what the next step waits for: the step's bookkeeping (what was
+        found, whether the run stops) and the commands applied. The rest (the
+        oracle's fold, the metrics) is :meth:`measure` of the result, which
+        the in-process driver runs at once and the Zenoh world while the
+        agents compute step k + 1: the same operations, so the same bits."""
+        truth = Truth(
+            step=self.step,
+            target_xy=self.world.state.target_xy.copy(),
+            uavs={uid: (o.pose.x_m, o.pose.y_m, o.pose.heading_rad) for uid, o in observations.items()},
+            detected={uid: tuple(sorted({t for t in o.truth_ids if t is not None})) for uid, o in observations.items()},
+        )
+        self.recorder.note(truth, reports)
+        records = [own_record(u, truth.step, o.pose, o.gimbal, o.detections)
+                   for u, o in sorted(observations.items()) if u in commands]
+        self.world.advance(commands)
+        return Settled(truth, reports, records)
+
+    def measure(self, settled: Settled) -> None:
+        """The oracle's fold of step k's observations and step k's metrics."""
+        k = settled.truth.step
+        self.oracle.advance(self.model, k)
+        for rec in settled.records:
+            self.oracle.apply(self.model, rec)
+        self.recorder.measure(settled.truth, settled.reports, self.oracle.q if self.recorder.metric_step(k) else None)
+
+    def kill(self, uav_id: str) -> None:
+        """A UAV's process died: it leaves the world at the current step."""
+        if self.world.state.uavs[uav_id].alive:
+            self.world.kill(uav_id)
+            self.recorder.died[uav_id] = self.step
+
+    def done(self) -> bool:
+        return self.step >= self.recorder.scenario.mission.steps or self.recorder.stop_reached()
