@@ -55,6 +55,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from fractions import Fraction
+from typing import cast
 
 import numpy as np
 
@@ -74,12 +75,12 @@ def log_odds(q: np.ndarray) -> np.ndarray:
     """``ln(q / (1 - q))`` of q clamped to [1e-6, 1 - 1e-6] (a new array).
     0.5 gives exactly 0."""
     c = np.clip(q, Q_CLAMP, 1.0 - Q_CLAMP)
-    return np.log(c / (1.0 - c))
+    return cast(np.ndarray, np.log(c / (1.0 - c)))
 
 
 def probability(log_odds_: np.ndarray) -> np.ndarray:
     """``1 / (1 + exp(-L))`` (a new array); 0 gives exactly 0.5."""
-    return 1.0 / (1.0 + np.exp(-log_odds_))
+    return cast(np.ndarray, 1.0 / (1.0 + np.exp(-log_odds_)))
 
 
 class Consensus(Broadcast):

@@ -14,7 +14,7 @@ import tomllib
 from collections.abc import Sequence
 from dataclasses import MISSING, fields, is_dataclass
 from importlib import resources
-from typing import Any, get_args, get_origin, get_type_hints
+from typing import Any, cast, get_args, get_origin, get_type_hints
 
 import tomli_w
 
@@ -102,7 +102,7 @@ def default_text() -> str:
 
 def from_dict(raw: Raw) -> Scenario:
     """Check a merged scenario dict (left unmodified) and build the Scenario."""
-    return _build(Scenario, check(_apply_defaults(raw)))
+    return cast(Scenario, _build(Scenario, check(_apply_defaults(raw))))
 
 
 def to_toml(s: Scenario) -> str:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -102,7 +103,7 @@ def seen(
     p = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
     coef = _coefficients(pose, fov_rad, range_m)
     lhs, rhs = _terms(coef, p[:, 0] - pose.x_m, p[:, 1] - pose.y_m)
-    return np.logical_and.reduce(lhs <= rhs, axis=0)
+    return cast(np.ndarray, np.logical_and.reduce(lhs <= rhs, axis=0))
 
 
 def footprint_cells(
@@ -121,7 +122,7 @@ def footprint_cells(
     lhs, rhs = _terms(coef, grid.centres_x[sx] - pose.x_m, grid.centres_y[sy] - pose.y_m)
     rows = np.zeros((sy.stop - sy.start, grid.nx), dtype=bool)  # full rows: flat index = iy * nx + ix
     np.logical_and.reduce(lhs[:, None, :] <= rhs[:, :, None], axis=0, out=rows[:, sx])
-    return (rows.reshape(-1).nonzero()[0] + sy.start * grid.nx).astype(np.int64, copy=False)
+    return cast(np.ndarray, (rows.reshape(-1).nonzero()[0] + sy.start * grid.nx).astype(np.int64, copy=False))
 
 
 def look_angles(
@@ -239,4 +240,4 @@ def footprint_polygon(
     hull = convex_hull(kept)
     if len(hull) < 3:
         return np.empty((0, 2))
-    return np.asarray(hull) + np.array([pose.x_m, pose.y_m])
+    return cast(np.ndarray, np.asarray(hull) + np.array([pose.x_m, pose.y_m]))

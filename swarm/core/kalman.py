@@ -29,6 +29,8 @@ write into them, so a copied track shares them.
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from swarm.core import kernels
@@ -45,7 +47,7 @@ def _mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     s = a[:, :1] * b[:1, :]
     for t in range(1, a.shape[1]):
         s = s + a[:, t : t + 1] * b[t : t + 1, :]
-    return s
+    return cast(np.ndarray, s)
 
 
 def _predict(F: np.ndarray, Q: np.ndarray, x: np.ndarray, P: np.ndarray, xo: np.ndarray, Po: np.ndarray) -> None:

@@ -43,6 +43,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from operator import attrgetter
+from typing import cast
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -335,7 +336,7 @@ class Tracker:
             a, b, c = P.item(0) + r, P.item(1), P.item(5) + r  # S = C P- C' + R
             det = a * c - b * b
             if det == 0.0:
-                return self.mahalanobis2(tracks, z).tolist()
+                return cast(list[list[float]], self.mahalanobis2(tracks, z).tolist())
             row = []
             for z0, z1 in zs:
                 y0, y1 = z0 - x0, z1 - x1  # the innovation z - C x-

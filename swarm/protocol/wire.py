@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import struct
 import zlib
-from typing import Any, Callable, Literal, overload
+from typing import Any, Callable, Literal, cast, overload
 
 import msgpack
 import numpy as np
@@ -116,7 +116,7 @@ def _cells(c: MapCells) -> dict[str, Any]:
 
 
 def _pack(kind: str, body: dict[str, Any]) -> bytes:
-    return msgpack.packb({"v": VERSION, "k": kind, **body}, use_bin_type=True)
+    return cast(bytes, msgpack.packb({"v": VERSION, "k": kind, **body}, use_bin_type=True))
 
 
 def encode_obs(m: ObsMessage) -> bytes:
