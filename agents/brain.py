@@ -38,6 +38,7 @@ import numpy as np
 from agents.belief import Belief, BeliefModel
 from agents.fusion import make_fusion
 from agents.fusion.base import Fusion
+from agents.search import Peers, Search, Where, make_search
 from swarm.config.types import Scenario, SearchArea
 from swarm.config.vocab import UavMode
 from swarm.core import guidance as gd
@@ -55,6 +56,25 @@ PEER_TIMEOUT_S = 5.0
 # still counted for this long.
 SHARED_VIEW_TIMEOUT_S = 30.0
 ORBIT_RANGE_FRACTION = 0.8  # the orbit stays within this share of the camera's ground radius
+DETECTED_NEAR_M = 60.0  # on_detection: a confirmed track this close to an own detection is a target it detected
+MIN_SEARCHERS = 0
+
+
+def _where(sc: Scenario, uav_id: str) -> Where:
+    """CHOICE: UAV number i (ids sorted) searches area i mod (number of areas)."""
+    order = sorted(u.id for u in sc.uavs)
+    n_areas = len(sc.search_areas)
+    mine = order.index(uav_id) % n_areas
+    sharers = [u for i, u in enumerate(order) if i % n_areas == mine]
+    m = sc.mission
+    zone = SearchArea("rect", min_m=m.flying_zone_min_m, max_m=m.flying_zone_max_m)
+    return Where(sc.search_areas[mine], zone, sharers.index(uav_id), len(sharers))
+
+
+def _trackers(n_uavs: int) -> int:
+    """How many target groups (so UAVs tracking) there may be among ``n_uavs``:
+    ``MIN_SEARCHERS`` keep searching while there are more UAVs than that."""
+    return n_uavs - MIN_SEARCHERS if n_uavs > MIN_SEARCHERS else n_uavs
 
 
 @dataclass
@@ -69,23 +89,13 @@ class AgentBrain:
         self.id = uav_id
         self.spec = next(u for u in scenario.uavs if u.id == uav_id)
         self.model = model or BeliefModel.from_scenario(scenario)
-        order = sorted(u.id for u in scenario.uavs)
-        self.area = scenario.search_areas[order.index(uav_id) % len(scenario.search_areas)]
-        m = scenario.mission
-        self.zone = SearchArea("rect", min_m=m.flying_zone_min_m, max_m=m.flying_zone_max_m)
-        grid = self.model.grid
-        cx, cy = np.meshgrid(grid.centres_x, grid.centres_y)
-        self.area_mask = self.area.contains(cx, cy).astype(float)
-        cam = self.spec.camera
-        self.fov_rad = math.radians(cam.fov_deg)
-        inner_m = self.spec.altitude_m * math.tan(self.fov_rad / 2)
-        self.segments = gd.Segments.build(
-            inner_m,
-            inner_m + self.spec.speed_mps * scenario.guidance.lookahead_s,
-            math.radians(scenario.guidance.segment_width_deg),
-            grid.cell_m,
-        )
+        self.where = _where(scenario, uav_id)
+        self.area, self.zone = self.where.area, self.where.zone
+        self.fov_rad = math.radians(self.spec.camera.fov_deg)
+        self.search: Search = make_search(scenario, self.spec, self.where, self.model.grid)
         self.fusion: Fusion = make_fusion(scenario, uav_id, self.model)
+        self.peer_modes: dict[str, tuple[int, UavMode]] = {}  # newest (step, mode) heard of each peer
+        self.tracked: tuple[str, ...] = ()  # on_detection: the ids of the tracks this UAV chose to track
         self.mode: UavMode = "fly_to_search_area"
         self.entered_area = False
         self.aim = Aim()
@@ -99,7 +109,8 @@ class AgentBrain:
         self.hear(inbox)
         own = own_record(self.id, step, pose, gimbal, detections)
         self.lost += [(step, tid) for tid in self.fusion.observe(step, own)]
-        command = self._decide(step, pose)
+        self.search.note([(step, own.pose), *((k, p) for _, k, p in self._peers())])
+        command = self._decide(step, pose, own.detections)
         return command, self.fusion.outgoing(step, own.pose, self.mode)
 
     def hear(self, inbox: Sequence[RadioBundle]) -> None:
@@ -107,6 +118,8 @@ class AgentBrain:
         for bundle in sorted(inbox, key=lambda b: (b.sender, b.step)):
             if bundle.sender != self.id:
                 self.fusion.ingest(bundle)
+                if bundle.step >= self.peer_modes.get(bundle.sender, (-1, bundle.mode))[0]:
+                    self.peer_modes[bundle.sender] = (bundle.step, bundle.mode)
 
     def prepare(self, step: int, inbox: Sequence[RadioBundle]) -> None:
         """What :meth:`step` does first, done ahead (the runtime's agents
@@ -142,12 +155,14 @@ class AgentBrain:
             return tracks, [(uid, p.xy) for uid, p in uavs]
         return self.confirmed_tracks(), self._live_uavs(step, pose)
 
-    def _decide(self, step: int, pose: Pose) -> Command:
+    def _decide(self, step: int, pose: Pose, detections: np.ndarray) -> Command:
+        if self.sc.tracking.switch == "on_detection":
+            return self._decide_on_detection(step, pose, detections)
         tracks, uavs = self._view(step, pose)
         self.assignment = {}
         ids = [uid for uid, _ in uavs]
         if tracks and self.id in ids:
-            groups = group_targets(np.array([t.x[:2] for t in tracks]), len(uavs))
+            groups = group_targets(np.array([t.x[:2] for t in tracks]), _trackers(len(uavs)))
             chosen = assign_groups(np.array([xy for _, xy in uavs]), groups)
             self.assignment = {ids[u]: tuple(tracks[i].id for i in groups[g].members) for u, g in sorted(chosen.items())}
             mine = self.assignment.get(self.id)
@@ -159,21 +174,37 @@ class AgentBrain:
         self.aim = Aim()
         return self._search(step, pose)
 
+    def _decide_on_detection(self, step: int, pose: Pose, detections: np.ndarray) -> Command:
+        """The chapter's rule (section 14.5): a UAV that detects a target tracks
+        it, whoever else does; it searches again once all it tracks are lost."""
+        confirmed = {t.id: t for t in self.confirmed_tracks()}
+        mine = [tid for tid in self.tracked if tid in confirmed]
+        for t in confirmed.values():  # confirmed tracks of targets it sees now join its group
+            near = len(detections) and float(np.min(np.hypot(*(detections - t.x[:2]).T))) <= DETECTED_NEAR_M
+            if near and t.id not in mine:
+                mine.append(t.id)
+        self.tracked = tuple(sorted(mine))
+        if mine:
+            self.mode = "target_tracking"
+            return self._track(step, pose, [confirmed[tid] for tid in self.tracked])
+        self.aim = Aim()
+        return self._search(step, pose)
+
     def _search(self, step: int, pose: Pose) -> Command:
         xy = pose.xy
         if not self.entered_area and bool(self.area.contains(np.array([xy[0]]), np.array([xy[1]]))[0]):
             self.entered_area = True
         self.mode = "global_search" if self.entered_area else "fly_to_search_area"
-        g = self.sc.guidance
-        v_g, _ = gd.goal_vector(xy, pose.heading_rad, self.segments, self.model.grid, self.belief.q, self.area_mask)
-        others = [p.xy for _, _, p in self._peers()]
-        v_uav = gd.repulsion_vector(xy, others, g.uav_comfort_m)
-        v_c = gd.unit(
-            gd.containment_vector(xy, self.area.distance_inside, self.area.nearest_point, g.boundary_comfort_m)
-            + gd.containment_vector(xy, self.zone.distance_inside, self.zone.nearest_point, g.boundary_comfort_m)
-        )
-        heading = gd.search_heading(g.weights, v_g, v_uav, v_c, pose.heading_rad)
+        heading = self.search.heading(step, pose, self.belief.q, self._peer_view(step))
         return Command(self.id, step, heading, 0.0, 0.0)
+
+    def _peer_view(self, step: int) -> Peers:
+        """Every peer's newest position; those heard searching within ``PEER_TIMEOUT_S``."""
+        timeout = int(round(PEER_TIMEOUT_S / self.sc.mission.dt_s))
+        peers = self._peers()
+        searching = [p.xy for uid, k, p in peers if step - k <= timeout
+                     and self.peer_modes.get(uid, (k, "global_search"))[1] != "target_tracking"]
+        return Peers([p.xy for _, _, p in peers], searching)
 
     def _track(self, step: int, pose: Pose, members: list[Track]) -> Command:
         if len(members) == 1:  # the mean of one row is the row, bit for bit

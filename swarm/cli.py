@@ -127,7 +127,8 @@ def _run_inproc(sc: Scenario, out: Path) -> dict:
     result = run_inproc(sc)
     summary = result.summary()
     maps, footprints = result.final_maps_and_footprints()
-    write_run(out, sc, summary, result.recorder.rows, maps, footprints)
+    rec = result.recorder
+    write_run(out, sc, summary, rec.rows, maps, footprints, rec.snapshots, rec.strip.dropped)
     return summary
 
 

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from typing import Any
 
 from swarm.config.field import Field
+from swarm.config.ids import natural_sorted
 from swarm.config.schema import CHILDREN, SCHEMA, ScenarioError, join, show
 from swarm.config.types import Vec2
 
@@ -178,6 +179,20 @@ def _check_targets(d: Raw) -> None:
                                 f"speed {speed:g} m/s exceeds max_speed_mps {t['max_speed_mps']:g}")
 
 
+def _check_target_draw(d: Raw) -> None:
+    draw, vmax = d["target_draw"], d["mission"]["target_max_speed_mps"]
+    lo, hi = draw["speed_mps"]
+    if lo > hi:
+        raise ScenarioError("target_draw.speed_mps", f"[lo, hi] needs lo <= hi, got {draw['speed_mps']!r}")
+    if hi > vmax:
+        raise ScenarioError("target_draw.speed_mps", f"{hi:g} exceeds mission.target_max_speed_mps {vmax:g}")
+    drawn = {f"d{n}" for n in range(1, draw["count"] + 1)}
+    for i, t in enumerate(d["targets"]):
+        if t["id"] in drawn:
+            raise ScenarioError(f"targets[{i}].id", f"{t['id']!r} is the id of a drawn target "
+                                f"(target_draw.count = {draw['count']} draws d1..d{draw['count']})")
+
+
 def _check_tracking(d: Raw) -> None:
     hits, window = d["tracking"]["confirm_hits"], d["tracking"]["confirm_window"]
     if window < hits:
@@ -187,7 +202,7 @@ def _check_tracking(d: Raw) -> None:
 def _check_ids(ids: Any, known: set[str], path: str) -> None:
     for x in [ids] if isinstance(ids, str) else ids:
         if x not in known:
-            raise ScenarioError(path, f"no UAV {x!r} in the scenario (UAVs: {', '.join(sorted(known))})")
+            raise ScenarioError(path, f"no UAV {x!r} in the scenario (UAVs: {', '.join(natural_sorted(known))})")
 
 
 def _check_network(d: Raw) -> None:
@@ -217,7 +232,7 @@ def _check_network(d: Raw) -> None:
 
 
 CHECKS: tuple[Callable[[Raw], None], ...] = (
-    _check_mission, _check_areas, _check_uavs, _check_targets, _check_tracking, _check_network)
+    _check_mission, _check_areas, _check_uavs, _check_targets, _check_target_draw, _check_tracking, _check_network)
 
 
 def check(d: Any) -> Raw:

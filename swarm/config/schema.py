@@ -14,10 +14,13 @@ from swarm.config.links import LINK_SCHEMA
 from swarm.config.vocab import (
     AREA_KINDS,
     CONSENSUS_CELLS,
+    DRAW_WITHIN,
     MOTIONS,
     PROFILES,
+    SEARCHES,
     STOPS,
     STRATEGIES,
+    SWITCHES,
 )
 
 
@@ -96,14 +99,22 @@ SCHEMA: dict[str, Field] = {
     **_under("target_defaults", _TARGET, skip="id"),
     "targets": Field("tables", 0),
     **_under("targets[]", _TARGET),
+    "target_draw.count": Field("int", 0),
+    "target_draw.motion": Field("str", choices=MOTIONS),
+    "target_draw.speed_mps": Field("float", 0, length=2),  # [lo, hi]; hi <= mission.target_max_speed_mps
+    "target_draw.within": Field("str", choices=DRAW_WITHIN),
+    "target_draw.accel_sigma_mps2": NONNEG,
+    "target_draw.velocity_tau_s": POS,
     "sensor.alpha": UNIT,
     "sensor.beta": UNIT,
     "sensor.position_sigma_m": NONNEG,
+    "guidance.search": Field("str", choices=SEARCHES),
     "guidance.weights": Field("float", 0, length=4),
     "guidance.segment_width_deg": POS,
     "guidance.lookahead_s": POS,
     "guidance.uav_comfort_m": POS,
     "guidance.boundary_comfort_m": POS,
+    "tracking.switch": Field("str", choices=SWITCHES),
     "tracking.accel_psd_m2ps3": NONNEG,
     "tracking.gate_chi2": POS,
     "tracking.confirm_hits": Field("int", 1),

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from swarm.config.links import LinkOverrides, Outage, PairLink, Partition
-from swarm.config.vocab import AreaKind, ConsensusCells, Motion, Profile, Stop, Strategy
+from swarm.config.vocab import AreaKind, ConsensusCells, DrawWithin, Motion, Profile, Search, Stop, Strategy, Switch
 
 Vec2 = tuple[float, float]
 
@@ -119,6 +119,19 @@ class TargetSpec:
 
 
 @dataclass(frozen=True)
+class TargetDrawSpec:
+    """``[target_draw]``: ``count`` more targets drawn from the seed
+    (``swarm.world.targets``), ids ``d1``, ``d2``, ... after ``[[targets]]``."""
+
+    count: int
+    motion: Motion
+    speed_mps: tuple[float, float]  # [lo, hi]: the start speed is uniform in it
+    within: DrawWithin  # the starts: uniform over the flying zone or the search areas' union
+    accel_sigma_mps2: float  # random_walk
+    velocity_tau_s: float  # random_walk
+
+
+@dataclass(frozen=True)
 class SensorSpec:
     alpha: float
     beta: float
@@ -127,6 +140,7 @@ class SensorSpec:
 
 @dataclass(frozen=True)
 class GuidanceSpec:
+    search: Search
     weights: tuple[float, float, float, float]
     segment_width_deg: float
     lookahead_s: float
@@ -136,6 +150,7 @@ class GuidanceSpec:
 
 @dataclass(frozen=True)
 class TrackingSpec:
+    switch: Switch
     accel_psd_m2ps3: float
     gate_chi2: float
     confirm_hits: int
@@ -177,7 +192,8 @@ class Scenario:
     mission: Mission
     search_areas: tuple[SearchArea, ...]
     uavs: tuple[UavSpec, ...]
-    targets: tuple[TargetSpec, ...]
+    targets: tuple[TargetSpec, ...]  # the explicit [[targets]]; swarm.world.targets adds the drawn ones
+    target_draw: TargetDrawSpec
     sensor: SensorSpec
     guidance: GuidanceSpec
     tracking: TrackingSpec

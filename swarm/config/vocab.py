@@ -23,6 +23,9 @@ Stop = Literal["duration", "search_done", "all_found"]
 Motion = Literal["random_walk", "constant_velocity"]
 AreaKind = Literal["circle", "rect"]
 ConsensusCells = Literal["changed", "full"]
+DrawWithin = Literal["flying_zone", "search_areas"]  # target_draw.within: where drawn targets start
+Search = Literal["chapter", "lawnmower", "random", "coverage"]  # guidance.search: how a UAV searches
+Switch = Literal["by_assignment", "on_detection"]  # tracking.switch: when a UAV turns to tracking
 
 STRATEGIES: tuple[Strategy, ...] = get_args(Strategy)
 PROFILES: tuple[Profile, ...] = get_args(Profile)
@@ -35,3 +38,6 @@ STOPS: tuple[Stop, ...] = get_args(Stop)
 MOTIONS: tuple[Motion, ...] = get_args(Motion)
 AREA_KINDS: tuple[AreaKind, ...] = get_args(AreaKind)
 CONSENSUS_CELLS: tuple[ConsensusCells, ...] = get_args(ConsensusCells)
+DRAW_WITHIN: tuple[DrawWithin, ...] = get_args(DrawWithin)
+SEARCHES: tuple[Search, ...] = get_args(Search)
+SWITCHES: tuple[Switch, ...] = get_args(Switch)

@@ -104,6 +104,7 @@ def run_inproc(
     except KeyboardInterrupt:
         interrupted = True
         log.warning("interrupted at step %d", side.step)
+    side.recorder.close_snapshots({uid: b.belief.q for uid, b in brains.items()})
     comm = radio.counters if isinstance(radio, NetemRadio) else LinkCounters()
     wall_s = time.perf_counter() - started
     return RunResult(side.recorder, side.world, brains, wall_s, comm, side.oracle.q, interrupted)

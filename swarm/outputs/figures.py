@@ -9,7 +9,7 @@ titled with its id and mode.
 from __future__ import annotations
 
 import os
-from typing import Any, Mapping
+from typing import Any, Iterable, Mapping
 
 import matplotlib
 
@@ -18,6 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Circle, Polygon, Rectangle  # noqa: E402
 
+from swarm.config.ids import natural_sorted  # noqa: E402
 from swarm.config.types import Scenario  # noqa: E402
 
 UAV_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
@@ -31,14 +32,14 @@ def draw_mission(
     footprints: Mapping[str, np.ndarray],
 ) -> None:
     """Write the figure to ``path`` (atomically: a temporary file, then rename)."""
-    ids = sorted(maps)
+    ids = natural_sorted(maps)
     n_maps = len(ids)
     ncols = 1 + min(n_maps, 2)
     nrows = max(1, int(np.ceil(n_maps / 2)))
     fig = plt.figure(figsize=(6.5 * ncols, 4.2 * nrows))
     ax = fig.add_subplot(nrows, ncols, 1)
-    _draw_area(ax, scenario)
-    colours = {uid: UAV_COLOURS[i % len(UAV_COLOURS)] for i, uid in enumerate(sorted(rows[-1]["uavs"]) if rows else ids)}
+    draw_area(ax, scenario)
+    colours = uav_colours(rows[-1]["uavs"] if rows else ids)
     _draw_trails(ax, rows, colours, footprints)
     _draw_targets(ax, rows)
     last: Mapping[str, Any] = rows[-1] if rows else {"t_s": 0.0, "agents": {}}
@@ -53,7 +54,13 @@ def draw_mission(
     os.replace(tmp, path)
 
 
-def _draw_area(ax: Any, sc: Scenario) -> None:
+def uav_colours(ids: Iterable[str]) -> dict[str, str]:
+    """Each UAV's colour, in natural id order (the legend's order)."""
+    return {uid: UAV_COLOURS[i % len(UAV_COLOURS)] for i, uid in enumerate(natural_sorted(ids))}
+
+
+def draw_area(ax: Any, sc: Scenario) -> None:
+    """The map's edge, the flying zone (dashed) and the search areas (khaki)."""
     bx, by = sc.mission.size_m
     ax.add_patch(Rectangle((0, 0), bx, by, fill=False, lw=1.5, ec="black"))
     zmin, zmax = sc.mission.flying_zone_min_m, sc.mission.flying_zone_max_m

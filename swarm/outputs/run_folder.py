@@ -1,4 +1,4 @@
-"""The run folder: resolved scenario, summary, timeline and figure.
+"""The run folder: resolved scenario, summary, timeline and figures.
 
 Every file is written atomically (a temporary file in the same folder, then
 ``os.replace``), so a reader never sees half a file and an interrupted run
@@ -11,17 +11,21 @@ import json
 import os
 import time
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
 from swarm.config import loader as scn
 from swarm.config.types import Scenario
 
+if TYPE_CHECKING:
+    from swarm.outputs.snapshots import SnapshotView
+
 SUMMARY = "summary.json"
 TIMELINE = "timeline.jsonl"
 SCENARIO = "scenario.toml"
 FIGURE = "mission.png"
+SNAPSHOTS = "snapshots.png"
 
 
 def default_run_dir(sc: Scenario, root: str = "runs") -> Path:
@@ -58,15 +62,22 @@ def write_run(
     rows: list[dict[str, Any]],
     maps: Mapping[str, np.ndarray],
     footprints: Mapping[str, np.ndarray],
+    snapshots: Sequence[SnapshotView] = (),
+    dropped_events: Sequence[str] = (),
 ) -> None:
+    """Write the run folder; ``snapshots`` (the recorder's, ending with the
+    end) and the events it dropped make ``snapshots.png``."""
     from swarm.outputs.figures import (
         draw_mission,  # matplotlib: imported only when a figure is drawn
     )
+    from swarm.outputs.snapshots import draw_snapshots
 
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / SCENARIO, scn.to_toml(sc))
     write_lines_atomic(out / TIMELINE, rows)
     draw_mission(str(out / FIGURE), sc, rows, maps, footprints)
+    if snapshots:
+        draw_snapshots(str(out / SNAPSHOTS), sc, rows, snapshots, dropped_events)
     write_json_atomic(out / SUMMARY, summary)
 
 

@@ -5,6 +5,8 @@ gives every live UAV its onboard observation for k (own pose and gimbal,
 and the detections of the targets its camera sees); ``advance(commands)``
 applies every UAV's command for k and moves everything to k + 1.
 
+- The targets are the scenario's ``[[targets]]`` and those ``[target_draw]``
+  draws from the seed (``swarm.world.targets``).
 - Targets move at constant velocity or by a random walk on their velocity
   (Ornstein-Uhlenbeck: ``dv = -v dt / tau + sigma_a dW`` per axis, speed
   capped), reflecting at the map edges.
@@ -33,6 +35,7 @@ from swarm.core.grid import Grid
 from swarm.core.guidance import limit_turn, wrap_angle
 from swarm.core.rng import rng_for
 from swarm.protocol.records import Command, Gimbal, Pose
+from swarm.world.targets import scenario_targets
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,14 +86,15 @@ class World:
         m = scenario.mission
         self.grid = Grid(m.size_m, m.cell_m)
         self.dt_s = m.dt_s
-        self.target_ids = tuple(t.id for t in scenario.targets)
-        self._target_rng = [rng_for(scenario.seed, "target", t.id) for t in scenario.targets]
+        self.targets = scenario_targets(scenario)  # explicit, then drawn from the seed
+        self.target_ids = tuple(t.id for t in self.targets)
+        self._target_rng = [rng_for(scenario.seed, "target", t.id) for t in self.targets]
         self._detect_rng = {u.id: rng_for(scenario.seed, "detect", u.id) for u in scenario.uavs}
         self.specs = {u.id: u for u in scenario.uavs}
         self.state = WorldState(
             step=0,
-            target_xy=np.array([t.position_m for t in scenario.targets], dtype=float).reshape(-1, 2),
-            target_v=np.array([t.velocity_mps for t in scenario.targets], dtype=float).reshape(-1, 2),
+            target_xy=np.array([t.position_m for t in self.targets], dtype=float).reshape(-1, 2),
+            target_v=np.array([t.velocity_mps for t in self.targets], dtype=float).reshape(-1, 2),
             uavs={
                 u.id: UavBody(u.id, np.array(u.position_m, dtype=float), u.altitude_m, math.radians(u.heading_deg))
                 for u in scenario.uavs
@@ -154,7 +158,7 @@ class World:
 
     def _move_targets(self) -> None:
         st, dt = self.state, self.dt_s
-        for i, t in enumerate(self.sc.targets):
+        for i, t in enumerate(self.targets):
             if t.motion == "random_walk":
                 kick = self._target_rng[i].normal(0.0, t.accel_sigma_mps2 * math.sqrt(dt), size=2)
                 v = st.target_v[i] * (1.0 - dt / t.velocity_tau_s) + kick

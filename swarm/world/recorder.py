@@ -3,7 +3,10 @@
 Both drivers feed a :class:`Recorder` the same two things each step: the
 world's truth and each agent's :class:`AgentReport`. The recorder keeps the
 per-step timeline, notices when targets are first detected and when the
-search is done (PAPER.md section 9), and computes the summary's metrics.
+search is done (PAPER.md section 9), computes the summary's metrics, and
+keeps the snapshots of the run's events (:mod:`swarm.world.snapshots`).
+Ids are listed in natural order (uav-2 before uav-10) in the summary only:
+every sum over the UAVs keeps plain id order, and so every bit.
 """
 
 from __future__ import annotations
@@ -13,22 +16,18 @@ from typing import Any
 
 import numpy as np
 
+from swarm.config.ids import natural_key
 from swarm.config.types import Scenario
 from swarm.config.vocab import Runner, TimeMode
 from swarm.core.digests import map_sha256
 from swarm.core.metrics import binary_entropy_bits, mean_abs_difference, ospa
 from swarm.protocol.messages import RADIO_KINDS, AgentReport
+from swarm.world.snapshots import Snapshot, SnapshotStrip
+from swarm.world.targets import scenario_targets
+from swarm.world.truth import Truth
 
 OSPA_CUTOFF_M = 100.0
 OSPA_P = 2.0
-
-
-@dataclass(frozen=True)
-class Truth:
-    step: int
-    target_xy: np.ndarray  # (T, 2)
-    uavs: dict[str, tuple[float, float, float]]  # id -> (x_m, y_m, heading_rad)
-    detected: dict[str, tuple[str, ...]]  # uav id -> ids of the targets it detected this step
 
 
 @dataclass
@@ -50,6 +49,12 @@ class Recorder:
     _disagreement: list[float] = field(default_factory=list)
     _oracle_error: list[float] = field(default_factory=list)
     last_reports: dict[str, AgentReport] = field(default_factory=dict)
+    strip: SnapshotStrip = field(init=False)  # the snapshots at the run's events (with a timeline only)
+    _target_ids: list[str] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.strip = SnapshotStrip(self.scenario, enabled=self.timeline)
+        self._target_ids = [t.id for t in scenario_targets(self.scenario)]
 
     def metric_step(self, step: int) -> bool:
         """The steps whose reports carry maps for the map metrics."""
@@ -57,7 +62,16 @@ class Recorder:
 
     @property
     def target_ids(self) -> list[str]:
-        return [t.id for t in self.scenario.targets]
+        return self._target_ids
+
+    @property
+    def snapshots(self) -> list[Snapshot]:
+        """The snapshots taken so far; the last is the end once :meth:`close_snapshots` ran."""
+        return self.strip.taken
+
+    def close_snapshots(self, final_maps: dict[str, np.ndarray]) -> None:
+        """Add the end snapshot, with each UAV's final map."""
+        self.strip.close(final_maps, {u: r.mode for u, r in self.last_reports.items()})
 
     def note(self, truth: Truth, reports: dict[str, AgentReport]) -> None:
         """Step k's truth and reports, the part that decides whether the run
@@ -93,6 +107,7 @@ class Recorder:
             if metrics is not None:
                 row["metrics"] = metrics
             self.rows.append(row)
+        self.strip.see(truth, reports)
 
     def _map_metrics(self, maps: dict[str, np.ndarray], oracle_q: np.ndarray) -> dict[str, float]:
         qs = list(maps.values())
@@ -150,8 +165,8 @@ class Recorder:
             "all_found": self.all_found_step is not None,
             "time_to_find_all_s": _time(self.all_found_step, dt),
             "targets": [self._target_entry(tid, dt) for tid in self.target_ids],
-            "agents": [self._agent_entry(uid, maps.get(uid)) for uid in sorted(self.last_reports)],
-            "died": [{"id": uid, "step": k} for uid, k in sorted(self.died.items())],
+            "agents": [self._agent_entry(uid, maps.get(uid)) for uid in sorted(self.last_reports, key=natural_key)],
+            "died": [{"id": uid, "step": k} for uid, k in sorted(self.died.items(), key=lambda d: natural_key(d[0]))],
             "metrics": self._metrics(maps, oracle_q),
         }
 

@@ -18,7 +18,8 @@ from swarm.config.vocab import Runner
 from swarm.protocol.messages import AgentReport
 from swarm.protocol.records import Command, ObsRecord, own_record
 from swarm.world.model import UavObservation, World
-from swarm.world.recorder import Recorder, Truth
+from swarm.world.recorder import Recorder
+from swarm.world.truth import Truth
 
 
 @dataclass(frozen=True)
@@ -66,6 +67,7 @@ class WorldSide:
             target_xy=self.world.state.target_xy.copy(),
             uavs={uid: (o.pose.x_m, o.pose.y_m, o.pose.heading_rad) for uid, o in observations.items()},
             detected={uid: tuple(sorted({t for t in o.truth_ids if t is not None})) for uid, o in observations.items()},
+            gimbals={uid: (o.gimbal.pan_rad, o.gimbal.tilt_rad) for uid, o in observations.items()},
         )
         self.recorder.note(truth, reports)
         records = [own_record(u, truth.step, o.pose, o.gimbal, o.detections)

@@ -9,7 +9,9 @@ then connects itself and declares the launcher's liveliness token (children
 started by it stop when it is gone). The :class:`LiveSwarm` it yields
 follows the world's progress messages, can wait for a condition on them,
 kill an agent, or stop the swarm; leaving the context stops whatever is
-still running (a stop message, then SIGTERM, then SIGKILL, within 2 s).
+still running (a stop message, then SIGTERM, then SIGKILL: the agents
+within 2 s, the world once it has written the run folder, within
+``WRITE_GRACE_S``).
 """
 
 from __future__ import annotations
@@ -37,7 +39,8 @@ from swarm.protocol import keys, wire
 from swarm.protocol.messages import CtlMessage
 
 log = logging.getLogger(__name__)
-STOP_GRACE_S = 1.5  # after a stop message, then SIGTERM/SIGKILL: all gone within 2 s
+STOP_GRACE_S = 1.5  # after a stop message, then SIGTERM/SIGKILL: the agents gone within 2 s
+WRITE_GRACE_S = 60.0  # the world, on a stop, still collects the final maps and writes the run folder
 POLL_S = 0.05
 
 
@@ -182,7 +185,11 @@ class LiveSwarm:
     async def stop(self, reason: str = "interrupted") -> None:
         """Ask everyone to stop; whatever is left after the grace time is ended."""
         self.bus.put(keys.ctl(self.run_id), wire.encode_ctl(CtlMessage("stop", 0, reason)))
-        await self._reap(STOP_GRACE_S)
+        world = {n: p for n, p in self.procs.items() if n == "world"}
+        agents = {n: p for n, p in self.procs.items() if n != "world"}
+        # the agents stop at once; the world writes the run folder first (a SIGTERM
+        # only asks it to stop: it goes on writing), which a loaded machine makes slow
+        await asyncio.gather(reap(agents, STOP_GRACE_S), reap(world, WRITE_GRACE_S))
 
     async def _reap(self, grace_s: float) -> None:
         await reap(self.procs, grace_s)

@@ -23,6 +23,7 @@ import numpy as np
 
 from netem.model import LinkCounters
 from swarm.bus.base import Bus, Overflow
+from swarm.config.ids import natural_sorted
 from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
 from swarm.core.camera import footprint_polygon
@@ -218,10 +219,10 @@ class WorldProcess:
         body = {
             "step": self.side.step,
             "t_s": self.side.step * self.sc.mission.dt_s,
-            "found": sorted(rec.first_detection),
+            "found": natural_sorted(rec.first_detection),
             "targets": len(rec.target_ids),
-            "alive": sorted(u for u, b in self.side.world.state.uavs.items() if b.alive),
-            "modes": {u: a["mode"] for u, a in last["agents"].items()},
+            "alive": natural_sorted(u for u, b in self.side.world.state.uavs.items() if b.alive),
+            "modes": {u: last["agents"][u]["mode"] for u in natural_sorted(last["agents"])},
             "all_found": rec.all_found_step is not None,
             "search_done": rec.search_done_step is not None,
         }
@@ -266,7 +267,8 @@ class WorldProcess:
             "agent_prepared_steps": {u: f.stats.get("prepared_steps") for u, f in sorted(self.finals.items())},
         }
         maps = {u: f.q for u, f in self.finals.items()}
-        write_run(self.out, self.sc, summary, rec.rows, maps, self._footprints())
+        rec.close_snapshots(maps)
+        write_run(self.out, self.sc, summary, rec.rows, maps, self._footprints(), rec.snapshots, rec.strip.dropped)
         log.info("run folder written: %s", self.out)
 
     def _footprints(self) -> dict[str, np.ndarray]:

@@ -1,0 +1,310 @@
+"""How a searching UAV picks its heading (``guidance.search``), behind one interface.
+
+Every strategy is pure and deterministic: it gets the step, the UAV's pose,
+its probability map and what it knows of its peers (:class:`Peers`), and
+returns the heading to command; random draws come from the run's seed and
+the UAV's id. The brain calls :meth:`Search.note` every step, searching or
+tracking, with the newest poses it knows, so a strategy with a memory keeps
+it up to date.
+
+- ``chapter``: eq. 14.6 as the chapter gives it (our reconstruction of its
+  goal vector, PAPER.md section 7): the best of five segments ahead on the
+  probability map, repulsion from peers, containment, momentum.
+- ``lawnmower``: the classic map-free baseline. The UAV's search area is cut
+  into lanes one footprint wide along its longer side; the UAVs sharing an
+  area take contiguous blocks of lanes; each flies its block back and forth.
+- ``random``: the floor. Straight legs; at the area's edge a new heading is
+  drawn, uniform over the directions pointing back inside.
+- ``coverage``: ours (see :class:`Coverage`). The chapter's map forgets a
+  seen cell within seconds (its refill, eq. 14.5, is the chapter's law and
+  stays); this strategy also remembers when each cell was last seen by any
+  UAV it knows of and steers along the straight swath with the most
+  long-unseen cells, nearer to it than to any other searching UAV.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol, cast
+
+import numpy as np
+
+from swarm.config.types import Scenario, SearchArea, UavSpec
+from swarm.config.vocab import Search as SearchName
+from swarm.core import guidance as gd
+from swarm.core.grid import Grid
+from swarm.core.rng import rng_for
+from swarm.protocol.records import Pose
+
+COVERAGE_MEMORY_S = 120.0  # CHOICE: a swath unseen this long is as good as unseen (targets at 3 m/s cross a footprint in ~85 s)
+INSCRIBED = 0.8  # the share of the footprint's half-width marked seen around a pose (the square turns with the heading)
+
+
+@dataclass(frozen=True)
+class Peers:
+    """What a UAV knows of the others: newest positions, and which of them search."""
+
+    positions: list[np.ndarray]  # every peer's newest known position
+    searching: list[np.ndarray]  # those last heard searching (not tracking), recently
+
+
+@dataclass(frozen=True)
+class Where:
+    """The UAV's search area, the flying zone and its share of the area."""
+
+    area: SearchArea
+    zone: SearchArea
+    rank: int  # among the UAVs sharing the area (ids sorted)
+    sharers: int
+
+
+class Search(Protocol):
+    name: SearchName
+
+    def note(self, poses: list[tuple[int, Pose]]) -> None:
+        """Every step: the newest (step, pose) of this UAV and of each peer (for a memory)."""
+        ...
+
+    def heading(self, step: int, pose: Pose, q: np.ndarray, peers: Peers) -> float:
+        """The heading to command at ``step``."""
+        ...
+
+
+def footprint_width_m(uav: UavSpec) -> float:
+    """The side of the nadir footprint square (PAPER.md section 6)."""
+    return 2.0 * uav.altitude_m * math.tan(math.radians(uav.camera.fov_deg) / 2.0)
+
+
+def containment(xy: np.ndarray, where: Where, comfort_m: float) -> np.ndarray:
+    """``v_c`` of eq. 14.6: back into the area and the flying zone, inward near their edges."""
+    a, z = where.area, where.zone
+    return gd.unit(
+        gd.containment_vector(xy, a.distance_inside, a.nearest_point, comfort_m)
+        + gd.containment_vector(xy, z.distance_inside, z.nearest_point, comfort_m)
+    )
+
+
+class Chapter:
+    """Eq. 14.6 with the reconstructed goal vector (``swarm.core.guidance``)."""
+
+    name: SearchName = "chapter"
+
+    def __init__(self, sc: Scenario, uav: UavSpec, where: Where, grid: Grid) -> None:
+        self.sc, self.where, self.grid = sc, where, grid
+        cx, cy = np.meshgrid(grid.centres_x, grid.centres_y)
+        self.area_mask = where.area.contains(cx, cy).astype(float)
+        inner_m = footprint_width_m(uav) / 2.0
+        g = sc.guidance
+        self.segments = gd.Segments.build(
+            inner_m, inner_m + uav.speed_mps * g.lookahead_s, math.radians(g.segment_width_deg), grid.cell_m
+        )
+
+    def note(self, poses: list[tuple[int, Pose]]) -> None:
+        return None
+
+    def heading(self, step: int, pose: Pose, q: np.ndarray, peers: Peers) -> float:
+        g, xy = self.sc.guidance, pose.xy
+        v_g, _ = gd.goal_vector(xy, pose.heading_rad, self.segments, self.grid, q, self.area_mask)
+        v_uav = gd.repulsion_vector(xy, peers.positions, g.uav_comfort_m)
+        v_c = containment(xy, self.where, g.boundary_comfort_m)
+        return gd.search_heading(g.weights, v_g, v_uav, v_c, pose.heading_rad)  # (14.6)
+
+
+def bounding_box(where: Where) -> tuple[float, float, float, float]:
+    """(x0, y0, x1, y1): the area's bounding box within the flying zone."""
+    a, (zx0, zy0), (zx1, zy1) = where.area, *where.zone.rect()
+    if a.kind == "circle":
+        cx, cy, r = a.circle()
+        x0, y0, x1, y1 = cx - r, cy - r, cx + r, cy + r
+    else:
+        (x0, y0), (x1, y1) = a.rect()
+    return max(x0, zx0), max(y0, zy0), min(x1, zx1), min(y1, zy1)
+
+
+def lanes(where: Where, width_m: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The lanes of the area (ends inset by half a footprint), along its longer side,
+    in order across it; a circle's lanes are its chords."""
+    x0, y0, x1, y1 = bounding_box(where)
+    along_x = (x1 - x0) >= (y1 - y0)
+    lo, hi = (y0, y1) if along_x else (x0, x1)
+    n = max(1, math.ceil((hi - lo) / width_m))
+    offsets = lo + (hi - lo) * (np.arange(n) + 0.5) / n  # n lanes evenly spread: every lane at most a footprint apart
+    out = []
+    for c in offsets:
+        a, b = _lane_span(where, float(c), along_x, (x0, x1) if along_x else (y0, y1))
+        a, b = a + width_m / 2.0, b - width_m / 2.0
+        if b < a:
+            a = b = 0.5 * (a + b)
+        ends = [np.array([a, c]), np.array([b, c])] if along_x else [np.array([c, a]), np.array([c, b])]
+        out.append((ends[0], ends[1]))
+    return out
+
+
+def _lane_span(where: Where, c: float, along_x: bool, span: tuple[float, float]) -> tuple[float, float]:
+    area = where.area
+    if area.kind != "circle":
+        return span
+    cx, cy, r = area.circle()
+    d = c - (cy if along_x else cx)
+    half = math.sqrt(max(r * r - d * d, 0.0))
+    mid = cx if along_x else cy
+    return max(span[0], mid - half), min(span[1], mid + half)
+
+
+class Lawnmower:
+    """Back and forth over a block of lanes one footprint apart."""
+
+    name: SearchName = "lawnmower"
+
+    def __init__(self, sc: Scenario, uav: UavSpec, where: Where, grid: Grid) -> None:
+        self.sc, self.where = sc, where
+        self.width_m = footprint_width_m(uav)
+        self.capture_m = max(uav.min_turn_radius_m, 0.5 * self.width_m)
+        all_lanes = lanes(where, self.width_m)
+        n, k, m = len(all_lanes), where.rank, max(where.sharers, 1)
+        self.block = all_lanes[k * n // m : (k + 1) * n // m] or all_lanes[min(k, n - 1) : min(k, n - 1) + 1]
+        self.route: list[np.ndarray] = []
+        self.next = 0
+
+    def note(self, poses: list[tuple[int, Pose]]) -> None:
+        return None
+
+    def _plan(self, xy: np.ndarray) -> None:
+        """The boustrophedon over the block, from its corner nearest ``xy``."""
+        starts = [(self.block, 0), (self.block, 1), (self.block[::-1], 0), (self.block[::-1], 1)]
+        best = min(starts, key=lambda s: float(np.hypot(*(s[0][0][s[1]] - xy))))
+        order, first = best
+        route = []
+        for i, (a, b) in enumerate(order):
+            ends = (a, b) if (i + first) % 2 == 0 else (b, a)
+            route += list(ends)
+        self.route, self.next = route, 0
+
+    def heading(self, step: int, pose: Pose, q: np.ndarray, peers: Peers) -> float:
+        xy = pose.xy
+        if not self.route:
+            self._plan(xy)
+        wp = self.route[self.next]
+        to = wp - xy
+        dist = float(np.hypot(to[0], to[1]))
+        behind = float(np.dot(to, gd.heading_vector(pose.heading_rad))) < 0.0
+        if dist < self.capture_m or (behind and dist < 2.0 * self.capture_m):
+            self.next += 1
+            if self.next == len(self.route):  # the block is done: fly it back
+                self.route, self.next = self.route[::-1], 1
+            wp = self.route[self.next]
+            to = wp - xy
+        return math.atan2(float(to[1]), float(to[0]))
+
+
+class RandomLegs:
+    """Straight legs; a new heading back inside, drawn at the area's edge."""
+
+    name: SearchName = "random"
+
+    def __init__(self, sc: Scenario, uav: UavSpec, where: Where, grid: Grid) -> None:
+        self.where, self.margin_m = where, 1.5 * uav.min_turn_radius_m
+        self.rng = rng_for(sc.seed, "search", uav.id)
+        self.wanted: float | None = None
+
+    def note(self, poses: list[tuple[int, Pose]]) -> None:
+        return None
+
+    def heading(self, step: int, pose: Pose, q: np.ndarray, peers: Peers) -> float:
+        xy, a = pose.xy, self.where.area
+        x, y = float(xy[0]), float(xy[1])
+        depth = min(a.distance_inside(x, y), self.where.zone.distance_inside(x, y))
+        if depth < 0.0:  # outside: straight back in
+            self.wanted = None
+            return math.atan2(*reversed(tuple(containment(xy, self.where, self.margin_m))))
+        if self.wanted is None:
+            self.wanted = pose.heading_rad
+        inward = containment(xy, self.where, self.margin_m)
+        if depth < self.margin_m and float(np.dot(gd.heading_vector(self.wanted), inward)) <= 0.0:
+            normal = math.atan2(float(inward[1]), float(inward[0]))
+            self.wanted = gd.wrap_angle(normal + float(self.rng.uniform(-0.45, 0.45)) * math.pi)
+        return self.wanted
+
+
+class Coverage:
+    """Ours: steer along the swath with the most long-unseen cells.
+
+    Memory: ``seen_step[cell]``, the last step any UAV this one knows of had
+    the cell under its nadir footprint (its own pose every step; a peer's
+    whenever a newer pose of it is known: the bundles carry them under every
+    fusion strategy). A cell's value is ``1 - exp(-age / memory)``
+    (``guidance.coverage_memory_s``; never seen: 1), 0 outside the area and
+    the flying zone, halved where a searching peer is nearer (a soft
+    Voronoi split between the searchers). Each step the UAV scores sixteen
+    straight swaths (a footprint wide, as long as the area's diagonal)
+    around it: the sum of the values along each, every sample discounted by
+    the distance flown to reach it, a turn counted as its arc; it heads for
+    the best, blended with eq. 14.6's repulsion and containment.
+    """
+
+    name: SearchName = "coverage"
+    DIRECTIONS = 16
+    ACROSS = 5  # samples across a swath
+
+    def __init__(self, sc: Scenario, uav: UavSpec, where: Where, grid: Grid) -> None:
+        self.sc, self.where, self.grid, self.uav = sc, where, grid, uav
+        self.dt_s = sc.mission.dt_s
+        self.memory_steps = COVERAGE_MEMORY_S / self.dt_s
+        self.seen_step = np.full(grid.shape, -(10**9), dtype=np.int64)
+        cx, cy = np.meshgrid(grid.centres_x, grid.centres_y)
+        self.mask = (where.area.contains(cx, cy) & where.zone.contains(cx, cy)).astype(float)
+        self.width_m = footprint_width_m(uav)
+        x0, y0, x1, y1 = bounding_box(where)
+        self.reach_m = max(math.hypot(x1 - x0, y1 - y0), 4.0 * self.width_m)
+        self.discount_m = max(0.5 * self.reach_m, 2.0 * self.width_m)
+        along = np.arange(self.width_m / 2.0, self.reach_m, grid.cell_m)
+        across = (np.arange(self.ACROSS) + 0.5) / self.ACROSS * self.width_m - self.width_m / 2.0
+        self.along_m = np.repeat(along, self.ACROSS)
+        self.across_m = np.tile(across, len(along))
+        self.angles = np.arange(self.DIRECTIONS) * (2.0 * math.pi / self.DIRECTIONS)
+        self.tan_half_fov = math.tan(math.radians(uav.camera.fov_deg) / 2.0)
+
+    def note(self, poses: list[tuple[int, Pose]]) -> None:
+        for k, p in poses:  # a pose seen again marks the same step again: idempotent
+            half = INSCRIBED * p.h_m * self.tan_half_fov
+            rows, cols = self.grid.window((p.x_m, p.y_m), half)
+            np.maximum(self.seen_step[rows, cols], k, out=self.seen_step[rows, cols])
+
+    def _values(self, step: int, pose: Pose, peers: Peers) -> np.ndarray:
+        age = (step - self.seen_step) / self.memory_steps
+        return cast(np.ndarray, (1.0 - np.exp(-age)) * self.mask)
+
+    def heading(self, step: int, pose: Pose, q: np.ndarray, peers: Peers) -> float:
+        xy, g = pose.xy, self.sc.guidance
+        value = self._values(step, pose, peers)
+        c, s = np.cos(self.angles)[:, None], np.sin(self.angles)[:, None]
+        px = xy[0] + c * self.along_m - s * self.across_m  # (directions, samples)
+        py = xy[1] + s * self.along_m + c * self.across_m
+        on_map = (px >= 0) & (py >= 0) & (px < self.grid.size_m[0]) & (py < self.grid.size_m[1])
+        iy, ix = self.grid.index_of(px, py)
+        v = np.where(on_map, value[iy, ix], 0.0)
+        for other in peers.searching:  # a soft split: cells nearer a searching peer count half
+            nearer = np.hypot(px - other[0], py - other[1]) < np.hypot(px - xy[0], py - xy[1])
+            v = np.where(nearer, 0.5 * v, v)
+        turn = np.abs(np.array([gd.wrap_angle(a - pose.heading_rad) for a in self.angles]))
+        flown = self.along_m[None, :] + self.uav.min_turn_radius_m * turn[:, None]
+        scores = (v * np.exp(-flown / self.discount_m)).sum(axis=1)
+        best = int(np.argmax(scores))
+        v_g = gd.heading_vector(float(self.angles[best])) if scores[best] > 0.0 else np.zeros(2)
+        v_uav = gd.repulsion_vector(xy, peers.positions, g.uav_comfort_m)
+        v_c = containment(xy, self.where, g.boundary_comfort_m)
+        return gd.search_heading(g.weights, v_g, v_uav, v_c, pose.heading_rad)
+
+
+STRATEGIES: dict[SearchName, type[Chapter] | type[Lawnmower] | type[RandomLegs] | type[Coverage]] = {
+    "chapter": Chapter,
+    "lawnmower": Lawnmower,
+    "random": RandomLegs,
+    "coverage": Coverage,
+}
+
+
+def make_search(sc: Scenario, uav: UavSpec, where: Where, grid: Grid) -> Search:
+    """The scenario's search strategy for one UAV."""
+    return STRATEGIES[sc.guidance.search](sc, uav, where, grid)
