@@ -57,7 +57,6 @@ PEER_TIMEOUT_S = 5.0
 SHARED_VIEW_TIMEOUT_S = 30.0
 ORBIT_RANGE_FRACTION = 0.8  # the orbit stays within this share of the camera's ground radius
 DETECTED_NEAR_M = 60.0  # on_detection: a confirmed track this close to an own detection is a target it detected
-MIN_SEARCHERS = 0
 
 
 def _where(sc: Scenario, uav_id: str) -> Where:
@@ -68,13 +67,13 @@ def _where(sc: Scenario, uav_id: str) -> Where:
     sharers = [u for i, u in enumerate(order) if i % n_areas == mine]
     m = sc.mission
     zone = SearchArea("rect", min_m=m.flying_zone_min_m, max_m=m.flying_zone_max_m)
-    return Where(sc.search_areas[mine], zone, sharers.index(uav_id), len(sharers))
+    return Where(sc.search_areas[mine], zone, sharers.index(uav_id), len(sharers), tuple(sharers))
 
 
-def _trackers(n_uavs: int) -> int:
-    """How many target groups (so UAVs tracking) there may be among ``n_uavs``:
-    ``MIN_SEARCHERS`` keep searching while there are more UAVs than that."""
-    return n_uavs - MIN_SEARCHERS if n_uavs > MIN_SEARCHERS else n_uavs
+def _trackers(n_uavs: int, min_searchers: int) -> int:
+    """How many target groups (so UAVs tracking) there may be among ``n_uavs``
+    when ``min_searchers`` of them keep searching (none: a pure search)."""
+    return max(n_uavs - min_searchers, 0)
 
 
 @dataclass
@@ -161,8 +160,9 @@ class AgentBrain:
         tracks, uavs = self._view(step, pose)
         self.assignment = {}
         ids = [uid for uid, _ in uavs]
-        if tracks and self.id in ids:
-            groups = group_targets(np.array([t.x[:2] for t in tracks]), _trackers(len(uavs)))
+        n_groups = _trackers(len(uavs), self.sc.tracking.min_searchers)
+        if tracks and self.id in ids and n_groups > 0:
+            groups = group_targets(np.array([t.x[:2] for t in tracks]), n_groups)
             chosen = assign_groups(np.array([xy for _, xy in uavs]), groups)
             self.assignment = {ids[u]: tuple(tracks[i].id for i in groups[g].members) for u, g in sorted(chosen.items())}
             mine = self.assignment.get(self.id)
@@ -202,9 +202,10 @@ class AgentBrain:
         """Every peer's newest position; those heard searching within ``PEER_TIMEOUT_S``."""
         timeout = int(round(PEER_TIMEOUT_S / self.sc.mission.dt_s))
         peers = self._peers()
-        searching = [p.xy for uid, k, p in peers if step - k <= timeout
+        searching = [(uid, p) for uid, k, p in peers if step - k <= timeout
                      and self.peer_modes.get(uid, (k, "global_search"))[1] != "target_tracking"]
-        return Peers([p.xy for _, _, p in peers], searching)
+        return Peers([p.xy for _, _, p in peers], [p.xy for _, p in searching], frozenset(u for u, _ in searching),
+                     tuple(searching))
 
     def _track(self, step: int, pose: Pose, members: list[Track]) -> Command:
         if len(members) == 1:  # the mean of one row is the row, bit for bit

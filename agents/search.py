@@ -37,9 +37,6 @@ from swarm.core.grid import Grid
 from swarm.core.rng import rng_for
 from swarm.protocol.records import Pose
 
-COVERAGE_MEMORY_S = 120.0  # CHOICE: a swath unseen this long is as good as unseen (targets at 3 m/s cross a footprint in ~85 s)
-INSCRIBED = 0.8  # the share of the footprint's half-width marked seen around a pose (the square turns with the heading)
-
 
 @dataclass(frozen=True)
 class Peers:
@@ -47,6 +44,8 @@ class Peers:
 
     positions: list[np.ndarray]  # every peer's newest known position
     searching: list[np.ndarray]  # those last heard searching (not tracking), recently
+    searching_ids: frozenset[str] = frozenset()  # their ids
+    searching_poses: tuple[tuple[str, Pose], ...] = ()  # (id, newest pose) of each, ids sorted
 
 
 @dataclass(frozen=True)
@@ -57,6 +56,7 @@ class Where:
     zone: SearchArea
     rank: int  # among the UAVs sharing the area (ids sorted)
     sharers: int
+    sharer_ids: tuple[str, ...] = ()  # the ids of the UAVs sharing the area, sorted (this one's included)
 
 
 class Search(Protocol):
@@ -123,49 +123,68 @@ def bounding_box(where: Where) -> tuple[float, float, float, float]:
 
 
 def lanes(where: Where, width_m: float) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The lanes of the area (ends inset by half a footprint), along its longer side,
-    in order across it; a circle's lanes are its chords."""
+    """The lanes of the area along its longer side, in order across it, at most
+    a footprint apart; a circle's lanes are its chords. The outer lanes and the
+    lane ends lie on the area's edge (within the flying zone), so the footprint
+    also sees half its width beyond it: targets cross the edge both ways."""
     x0, y0, x1, y1 = bounding_box(where)
     along_x = (x1 - x0) >= (y1 - y0)
     lo, hi = (y0, y1) if along_x else (x0, x1)
-    n = max(1, math.ceil((hi - lo) / width_m))
-    offsets = lo + (hi - lo) * (np.arange(n) + 0.5) / n  # n lanes evenly spread: every lane at most a footprint apart
+    n = math.ceil((hi - lo) / width_m) + 1  # the first lane on one edge, the last on the other
+    offsets = lo + (hi - lo) * np.arange(n) / (n - 1)
     out = []
     for c in offsets:
-        a, b = _lane_span(where, float(c), along_x, (x0, x1) if along_x else (y0, y1))
-        a, b = a + width_m / 2.0, b - width_m / 2.0
-        if b < a:
-            a = b = 0.5 * (a + b)
+        a, b = _lane_span(where, float(c), along_x, (x0, x1) if along_x else (y0, y1), width_m)
         ends = [np.array([a, c]), np.array([b, c])] if along_x else [np.array([c, a]), np.array([c, b])]
         out.append((ends[0], ends[1]))
     return out
 
 
-def _lane_span(where: Where, c: float, along_x: bool, span: tuple[float, float]) -> tuple[float, float]:
+def _lane_span(where: Where, c: float, along_x: bool, span: tuple[float, float], width_m: float) -> tuple[float, float]:
+    """The lane's extent along its axis: a rect's side; for a circle, the widest
+    chord within the band a footprint wide around the lane (so the caps between
+    the outer lanes and the edge are seen too)."""
     area = where.area
     if area.kind != "circle":
         return span
     cx, cy, r = area.circle()
-    d = c - (cy if along_x else cx)
+    d = max(abs(c - (cy if along_x else cx)) - width_m / 2.0, 0.0)
     half = math.sqrt(max(r * r - d * d, 0.0))
     mid = cx if along_x else cy
     return max(span[0], mid - half), min(span[1], mid + half)
 
 
 class Lawnmower:
-    """Back and forth over a block of lanes one footprint apart."""
+    """Back and forth over a block of lanes one footprint apart.
+
+    The lanes of an area are split into contiguous blocks among the UAVs
+    sharing it that search; when one of them turns to tracking (or comes
+    back), the others split the lanes again and start over from their
+    nearest corner, so no part of the area is left to a UAV that is busy."""
 
     name: SearchName = "lawnmower"
 
     def __init__(self, sc: Scenario, uav: UavSpec, where: Where, grid: Grid) -> None:
-        self.sc, self.where = sc, where
+        self.sc, self.where, self.id = sc, where, uav.id
         self.width_m = footprint_width_m(uav)
         self.capture_m = max(uav.min_turn_radius_m, 0.5 * self.width_m)
-        all_lanes = lanes(where, self.width_m)
-        n, k, m = len(all_lanes), where.rank, max(where.sharers, 1)
-        self.block = all_lanes[k * n // m : (k + 1) * n // m] or all_lanes[min(k, n - 1) : min(k, n - 1) + 1]
+        self.lanes = lanes(where, self.width_m)
+        self.share = (where.rank, max(where.sharers, 1))
+        self.block = self._block(*self.share)
         self.route: list[np.ndarray] = []
         self.next = 0
+
+    def _block(self, k: int, m: int) -> list[tuple[np.ndarray, np.ndarray]]:
+        n = len(self.lanes)
+        return self.lanes[k * n // m : (k + 1) * n // m] or self.lanes[min(k, n - 1) : min(k, n - 1) + 1]
+
+    def _searching_share(self, peers: Peers) -> tuple[int, int]:
+        """This UAV's rank among the sharers that search, and their number."""
+        ids = self.where.sharer_ids
+        if not ids:
+            return self.share
+        searching = [u for u in ids if u == self.id or u in peers.searching_ids]
+        return searching.index(self.id), len(searching)
 
     def note(self, poses: list[tuple[int, Pose]]) -> None:
         return None
@@ -183,6 +202,9 @@ class Lawnmower:
 
     def heading(self, step: int, pose: Pose, q: np.ndarray, peers: Peers) -> float:
         xy = pose.xy
+        share = self._searching_share(peers)
+        if share != self.share:
+            self.share, self.block, self.route = share, self._block(*share), []
         if not self.route:
             self._plan(xy)
         wp = self.route[self.next]
@@ -250,11 +272,12 @@ class Coverage:
     def __init__(self, sc: Scenario, uav: UavSpec, where: Where, grid: Grid) -> None:
         self.sc, self.where, self.grid, self.uav = sc, where, grid, uav
         self.dt_s = sc.mission.dt_s
-        self.memory_steps = COVERAGE_MEMORY_S / self.dt_s
+        self.memory_steps = sc.guidance.coverage_memory_s / self.dt_s
         self.seen_step = np.full(grid.shape, -(10**9), dtype=np.int64)
-        cx, cy = np.meshgrid(grid.centres_x, grid.centres_y)
-        self.mask = (where.area.contains(cx, cy) & where.zone.contains(cx, cy)).astype(float)
         self.width_m = footprint_width_m(uav)
+        cx, cy = np.meshgrid(grid.centres_x, grid.centres_y)
+        half = self.width_m / 2.0  # a UAV on the edge sees this far beyond it, and targets cross edges
+        self.mask = (_grown(where.area, cx, cy, half) & _grown(where.zone, cx, cy, half)).astype(float)
         x0, y0, x1, y1 = bounding_box(where)
         self.reach_m = max(math.hypot(x1 - x0, y1 - y0), 4.0 * self.width_m)
         self.discount_m = max(0.5 * self.reach_m, 2.0 * self.width_m)
@@ -266,14 +289,27 @@ class Coverage:
         self.tan_half_fov = math.tan(math.radians(uav.camera.fov_deg) / 2.0)
 
     def note(self, poses: list[tuple[int, Pose]]) -> None:
+        """Mark the cells whose centres lie in the circle inscribed in the
+        nadir footprint (inside it whatever the heading) as seen at the pose's step."""
         for k, p in poses:  # a pose seen again marks the same step again: idempotent
-            half = INSCRIBED * p.h_m * self.tan_half_fov
-            rows, cols = self.grid.window((p.x_m, p.y_m), half)
-            np.maximum(self.seen_step[rows, cols], k, out=self.seen_step[rows, cols])
+            r = p.h_m * self.tan_half_fov
+            rows, cols = self.grid.window((p.x_m, p.y_m), r)
+            dx = self.grid.centres_x[cols] - p.x_m
+            dy = self.grid.centres_y[rows] - p.y_m
+            inside = dy[:, None] ** 2 + dx[None, :] ** 2 <= r * r
+            view = self.seen_step[rows, cols]
+            view[inside] = np.maximum(view[inside], k)
 
     def _values(self, step: int, pose: Pose, peers: Peers) -> np.ndarray:
         age = (step - self.seen_step) / self.memory_steps
         return cast(np.ndarray, (1.0 - np.exp(-age)) * self.mask)
+
+    def _ahead_of(self, p: Pose, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+        """The samples in the swath a footprint wide straight ahead of pose ``p``."""
+        c, s = math.cos(p.heading_rad), math.sin(p.heading_rad)
+        along = (px - p.x_m) * c + (py - p.y_m) * s
+        across = -(px - p.x_m) * s + (py - p.y_m) * c
+        return (along > 0.0) & (np.abs(across) <= self.width_m / 2.0)
 
     def heading(self, step: int, pose: Pose, q: np.ndarray, peers: Peers) -> float:
         xy, g = pose.xy, self.sc.guidance
@@ -287,6 +323,9 @@ class Coverage:
         for other in peers.searching:  # a soft split: cells nearer a searching peer count half
             nearer = np.hypot(px - other[0], py - other[1]) < np.hypot(px - xy[0], py - xy[1])
             v = np.where(nearer, 0.5 * v, v)
+        for uid, p in peers.searching_poses:  # what a searching peer of a lower id flies over next is its
+            if uid < self.uav.id:             # to see (the tie-break of two UAVs at one point)
+                v = np.where(self._ahead_of(p, px, py), 0.5 * v, v)
         turn = np.abs(np.array([gd.wrap_angle(a - pose.heading_rad) for a in self.angles]))
         flown = self.along_m[None, :] + self.uav.min_turn_radius_m * turn[:, None]
         scores = (v * np.exp(-flown / self.discount_m)).sum(axis=1)
@@ -295,6 +334,16 @@ class Coverage:
         v_uav = gd.repulsion_vector(xy, peers.positions, g.uav_comfort_m)
         v_c = containment(xy, self.where, g.boundary_comfort_m)
         return gd.search_heading(g.weights, v_g, v_uav, v_c, pose.heading_rad)
+
+
+def _grown(area: SearchArea, x: np.ndarray, y: np.ndarray, grow_m: float) -> np.ndarray:
+    """Which points lie within ``grow_m`` of the area (boolean array)."""
+    if area.kind == "circle":
+        cx, cy, r = area.circle()
+        return (x - cx) ** 2 + (y - cy) ** 2 <= (r + grow_m) ** 2
+    (x0, y0), (x1, y1) = area.rect()
+    dx, dy = np.maximum(np.maximum(x0 - x, x - x1), 0.0), np.maximum(np.maximum(y0 - y, y - y1), 0.0)
+    return np.hypot(dx, dy) <= grow_m
 
 
 STRATEGIES: dict[SearchName, type[Chapter] | type[Lawnmower] | type[RandomLegs] | type[Coverage]] = {

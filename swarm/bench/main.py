@@ -40,7 +40,10 @@ noisy. Keys (later work adds its own):
 - ``sweep_missions_per_minute``, ``sweep_startup_s``, ``sweep_1000_missions_min``:
   default missions through ``swarm sweep``'s local pool on every core; the
   rate of a long sweep, with the pool's start-up measured apart
-  (``swarm.sweep.bench``).
+  (``swarm.bench.sweep``);
+- ``search_time_chapter_mean_s``, ``time_to_find_all_mean_s`` (per search
+  strategy) and their companions: search quality on a fixed 20-case subset
+  of the search benchmark (``swarm.bench.search``).
 """
 
 from __future__ import annotations
@@ -53,6 +56,7 @@ from typing import Any, Callable
 import numpy as np
 
 from swarm.bench import transcription
+from swarm.bench.search import search_quality
 from swarm.bench.sweep import sweep_throughput
 from swarm.config import loader as scn
 from swarm.config.types import Scenario
@@ -241,4 +245,5 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
     out.update(bench_netem(sc, quick))
     out.update(bench_fusion(sc))
     out.update(sweep_throughput(quick))
+    out.update(search_quality())
     return {k: (round(v, 9) if isinstance(v, float) else v) for k, v in out.items()}

@@ -141,6 +141,7 @@ class SensorSpec:
 @dataclass(frozen=True)
 class GuidanceSpec:
     search: Search
+    coverage_memory_s: float
     weights: tuple[float, float, float, float]
     segment_width_deg: float
     lookahead_s: float
@@ -151,6 +152,7 @@ class GuidanceSpec:
 @dataclass(frozen=True)
 class TrackingSpec:
     switch: Switch
+    min_searchers: int
     accel_psd_m2ps3: float
     gate_chi2: float
     confirm_hits: int
