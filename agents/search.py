@@ -86,7 +86,15 @@ def containment(xy: np.ndarray, where: Where, comfort_m: float) -> np.ndarray:
 
 
 class Chapter:
-    """Eq. 14.6 with the reconstructed goal vector (``swarm.core.guidance``)."""
+    """Eq. 14.6 with the reconstructed goal vector (``swarm.core.guidance``).
+
+    Under the chapter's own switch rule (``tracking.switch=on_detection``) a
+    cell whose probability is above 0.5 (a target is there, PAPER.md section
+    2) is the area with the largest probability of finding a target: while
+    the UAV's area holds one, ``v_g`` points at the most probable such cell,
+    so a UAV flies to a target another UAV tracks and tracks it too, as the
+    chapter's UAVs do. Under ``by_assignment`` the tracked targets are the
+    assignment's, and ``v_g`` is the five segments' alone."""
 
     name: SearchName = "chapter"
 
@@ -99,6 +107,7 @@ class Chapter:
         self.segments = gd.Segments.build(
             inner_m, inner_m + uav.speed_mps * g.lookahead_s, math.radians(g.segment_width_deg), grid.cell_m
         )
+        self.to_targets = sc.tracking.switch == "on_detection"
 
     def note(self, poses: list[tuple[int, Pose]]) -> None:
         return None
@@ -106,9 +115,21 @@ class Chapter:
     def heading(self, step: int, pose: Pose, q: np.ndarray, peers: Peers) -> float:
         g, xy = self.sc.guidance, pose.xy
         v_g, _ = gd.goal_vector(xy, pose.heading_rad, self.segments, self.grid, q, self.area_mask)
+        if self.to_targets:
+            v_g = self._to_a_target(xy, q, v_g)
         v_uav = gd.repulsion_vector(xy, peers.positions, g.uav_comfort_m)
         v_c = containment(xy, self.where, g.boundary_comfort_m)
         return gd.search_heading(g.weights, v_g, v_uav, v_c, pose.heading_rad)  # (14.6)
+
+
+    def _to_a_target(self, xy: np.ndarray, q: np.ndarray, v_g: np.ndarray) -> np.ndarray:
+        """``v_g`` toward the area's most probable cell if a target is there (q > 0.5)."""
+        hot = q * self.area_mask
+        k = int(np.argmax(hot))
+        if not hot.flat[k] > 0.5:
+            return v_g
+        iy, ix = divmod(k, q.shape[1])
+        return gd.unit(np.array([self.grid.centres_x[ix], self.grid.centres_y[iy]]) - xy)
 
 
 def bounding_box(where: Where) -> tuple[float, float, float, float]:

@@ -370,3 +370,26 @@ def test_two_targets_each_uav_tracks_its_own(switch: str) -> None:
         assert log[-1][uid][0] == "target_tracking", uid
         held = brain.tracked if switch == "on_detection" else brain.assignment.get(uid, ())
         assert _track_near(brain, held, own) and not _track_near(brain, held, other), (uid, held)
+
+
+@pytest.mark.parametrize("switch", ["on_detection", "by_assignment"])
+def test_the_chapter_joins_a_target_another_uav_tracks_under_its_own_rule(switch: str) -> None:
+    """uav-1 starts over a still target and tracks it at once; uav-2 starts in
+    the far corner of their one search area. Under on_detection the chapter's goal vector points at the
+    target (the map says a target is there, q > 0.5), so uav-2 flies to it and
+    tracks it too; under by_assignment the target is uav-1's group and uav-2
+    keeps searching elsewhere. A chapter strategy blind to the imprint (uav-2
+    never comes), or one pulled to it under by_assignment, fails."""
+    t1 = (130.0, 130.0)
+    overrides = ("guidance.search=chapter", f"tracking.switch={switch}", "mission.duration_s=150",
+                 'search_areas=[{kind="rect", min_m=[100, 100], max_m=[2460, 1420]}]',  # one area: the target is in both
+                 'uavs=[{id="uav-1", position_m=[0, 0], heading_deg=45, altitude_m=150},'
+                 ' {id="uav-2", position_m=[2460, 1420], heading_deg=225, altitude_m=180}]',
+                 f'targets=[{{id="t1", position_m=[{t1[0]}, {t1[1]}], {STILL}}}]')
+    result, log = h.run_watched(*overrides)
+    xy2 = h.track(result, "uav-2")
+    closest_m = float(np.min(np.hypot(xy2[:, 0] - t1[0], xy2[:, 1] - t1[1])))
+    if switch == "on_detection":
+        assert closest_m < 300.0 and log[-1]["uav-2"][0] == "target_tracking"
+    else:
+        assert all(step["uav-2"][0] != "target_tracking" for step in log)
