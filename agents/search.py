@@ -277,9 +277,12 @@ class Coverage:
     the cell under its nadir footprint (its own pose every step; a peer's
     whenever a newer pose of it is known: the bundles carry them under every
     fusion strategy). A cell's value is ``1 - exp(-age / memory)``
-    (``guidance.coverage_memory_s``; never seen: 1), 0 outside the area and
-    the flying zone, halved where a searching peer is nearer (a soft
-    Voronoi split between the searchers). Each step the UAV scores sixteen
+    (``guidance.coverage_memory_s``; never seen: 1), 0 farther than half a
+    footprint outside the area or the flying zone (a UAV on their edge sees
+    that far, and targets cross edges), halved where a searching peer is
+    nearer (a soft Voronoi split between the searchers) or ahead of a
+    searching peer of a lower id (which breaks the tie of two UAVs at one
+    point). A peer's footprint is taken with this UAV's camera angle. Each step the UAV scores sixteen
     straight swaths (a footprint wide, as long as the area's diagonal)
     around it: the sum of the values along each, every sample discounted by
     the distance flown to reach it, a turn counted as its arc; it heads for
