@@ -108,7 +108,7 @@ class AgentBrain:
         self.hear(inbox)
         own = own_record(self.id, step, pose, gimbal, detections)
         self.lost += [(step, tid) for tid in self.fusion.observe(step, own)]
-        self.search.note([(step, own.pose), *((k, p) for _, k, p in self._peers())])
+        self.search.note(step, [(self.id, step, own.pose), *self._peers()])
         command = self._decide(step, pose, own.detections)
         return command, self.fusion.outgoing(step, own.pose, self.mode)
 

@@ -26,13 +26,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol, cast
+from typing import Protocol
 
 import numpy as np
 
 from swarm.config.types import Scenario, SearchArea, UavSpec
 from swarm.config.vocab import Search as SearchName
 from swarm.core import guidance as gd
+from swarm.core.diffusion import Diffusion
 from swarm.core.grid import Grid
 from swarm.core.rng import rng_for
 from swarm.protocol.records import Pose
@@ -62,8 +63,8 @@ class Where:
 class Search(Protocol):
     name: SearchName
 
-    def note(self, poses: list[tuple[int, Pose]]) -> None:
-        """Every step: the newest (step, pose) of this UAV and of each peer (for a memory)."""
+    def note(self, step: int, poses: list[tuple[str, int, Pose]]) -> None:
+        """Every step: the newest (id, step, pose) of this UAV and of each peer (for a memory)."""
         ...
 
     def heading(self, step: int, pose: Pose, q: np.ndarray, peers: Peers) -> float:
@@ -109,7 +110,7 @@ class Chapter:
         )
         self.to_targets = sc.tracking.switch == "on_detection"
 
-    def note(self, poses: list[tuple[int, Pose]]) -> None:
+    def note(self, step: int, poses: list[tuple[str, int, Pose]]) -> None:
         return None
 
     def heading(self, step: int, pose: Pose, q: np.ndarray, peers: Peers) -> float:
@@ -207,7 +208,7 @@ class Lawnmower:
         searching = [u for u in ids if u == self.id or u in peers.searching_ids]
         return searching.index(self.id), len(searching)
 
-    def note(self, poses: list[tuple[int, Pose]]) -> None:
+    def note(self, step: int, poses: list[tuple[str, int, Pose]]) -> None:
         return None
 
     def _plan(self, xy: np.ndarray) -> None:
@@ -251,7 +252,7 @@ class RandomLegs:
         self.rng = rng_for(sc.seed, "search", uav.id)
         self.wanted: float | None = None
 
-    def note(self, poses: list[tuple[int, Pose]]) -> None:
+    def note(self, step: int, poses: list[tuple[str, int, Pose]]) -> None:
         return None
 
     def heading(self, step: int, pose: Pose, q: np.ndarray, peers: Peers) -> float:
@@ -271,18 +272,27 @@ class RandomLegs:
 
 
 class Coverage:
-    """Ours: steer along the swath with the most long-unseen cells.
+    """Ours: a map of where a target may be, searched swath by swath.
 
-    Memory: ``seen_step[cell]``, the last step any UAV this one knows of had
-    the cell under its nadir footprint (its own pose every step; a peer's
-    whenever a newer pose of it is known: the bundles carry them under every
-    fusion strategy). A cell's value is ``1 - exp(-age / memory)``
-    (``guidance.coverage_memory_s``; never seen: 1), 0 farther than half a
-    footprint outside the area or the flying zone (a UAV on their edge sees
-    that far, and targets cross edges), halved where a searching peer is
-    nearer (a soft Voronoi split between the searchers) or ahead of a
-    searching peer of a lower id (which breaks the tie of two UAVs at one
-    point). A peer's footprint is taken with this UAV's camera angle. Each step the UAV scores sixteen
+    Memory: ``mass[cell]``, how much of a target may be in the cell, 1
+    everywhere at the start (nothing seen). Under the nadir footprint of any
+    UAV this one knows of (its own pose every step; a peer's whenever a
+    newer pose of it is known: the bundles carry them under every fusion
+    strategy) the mass is multiplied by ``1 - alpha`` (0 with the chapter's
+    sensor); every step it spreads as a diffusion of coefficient
+    ``guidance.coverage_diffusion_m2ps`` (``swarm.core.diffusion``) within
+    the region the UAV searches: its area and the flying zone, each grown
+    by half a footprint (a UAV on their edge sees that far, and targets
+    cross edges); none is outside, none crosses the region's edge. So a
+    swept part refills from its unswept edges, as targets walk in, and not
+    everywhere at once as the chapter's map does (its refill, eq. 14.5, is
+    the chapter's law and stays). A peer's pose heard late is applied when
+    it is heard.
+
+    A cell's value is its mass, halved where a searching peer is nearer (a soft Voronoi
+    split between the searchers) or ahead of a searching peer of a lower id
+    (which breaks the tie of two UAVs at one point). A peer's footprint is
+    taken with this UAV's camera angle. Each step the UAV scores sixteen
     straight swaths (a footprint wide, as long as the area's diagonal)
     around it: the sum of the values along each, every sample discounted by
     the distance flown to reach it, a turn counted as its arc; it heads for
@@ -295,13 +305,15 @@ class Coverage:
 
     def __init__(self, sc: Scenario, uav: UavSpec, where: Where, grid: Grid) -> None:
         self.sc, self.where, self.grid, self.uav = sc, where, grid, uav
-        self.dt_s = sc.mission.dt_s
-        self.memory_steps = sc.guidance.coverage_memory_s / self.dt_s
-        self.seen_step = np.full(grid.shape, -(10**9), dtype=np.int64)
         self.width_m = footprint_width_m(uav)
         cx, cy = np.meshgrid(grid.centres_x, grid.centres_y)
         half = self.width_m / 2.0  # a UAV on the edge sees this far beyond it, and targets cross edges
-        self.mask = (_grown(where.area, cx, cy, half) & _grown(where.zone, cx, cy, half)).astype(float)
+        region = _grown(where.area, cx, cy, half) & _grown(where.zone, cx, cy, half)
+        self.mass: np.ndarray = region.astype(float)
+        self.diffusion = Diffusion(region, sc.guidance.coverage_diffusion_m2ps, sc.mission.dt_s, grid.cell_m)
+        self.miss = 1.0 - sc.sensor.alpha  # what a look that sees nothing leaves of the mass
+        self.spread_to = -1  # the last step the mass has spread to
+        self.newest: dict[str, int] = {}  # uav id -> the step of its newest pose applied
         x0, y0, x1, y1 = bounding_box(where)
         self.reach_m = max(math.hypot(x1 - x0, y1 - y0), 4.0 * self.width_m)
         self.discount_m = max(0.5 * self.reach_m, 2.0 * self.width_m)
@@ -312,28 +324,35 @@ class Coverage:
         self.angles = np.arange(self.DIRECTIONS) * (2.0 * math.pi / self.DIRECTIONS)
         self.tan_half_fov = math.tan(math.radians(uav.camera.fov_deg) / 2.0)
 
-    def note(self, poses: list[tuple[int, Pose]]) -> None:
-        """Mark the cells whose centres lie in the circle inscribed in the
-        nadir footprint (inside it whatever the heading) as seen at the pose's step."""
-        for k, p in poses:  # a pose seen again marks the same step again: idempotent
+    def note(self, step: int, poses: list[tuple[str, int, Pose]]) -> None:
+        """Spread the mass to ``step``, then clear the circle inscribed in the
+        nadir footprint (inside it whatever the heading) of each pose newer
+        than the last applied of its UAV."""
+        if step > self.spread_to:
+            if self.spread_to >= 0:
+                self.diffusion.spread(self.mass, step - self.spread_to)
+            self.spread_to = step
+        for uid, k, p in poses:
+            if k <= self.newest.get(uid, -1):
+                continue  # a pose applied already (or older): the same look again
+            self.newest[uid] = k
             r = p.h_m * self.tan_half_fov
             rows, cols = self.grid.window((p.x_m, p.y_m), r)
             dx = self.grid.centres_x[cols] - p.x_m
             dy = self.grid.centres_y[rows] - p.y_m
             inside = dy[:, None] ** 2 + dx[None, :] ** 2 <= r * r
-            view = self.seen_step[rows, cols]
-            view[inside] = np.maximum(view[inside], k)
+            view = self.mass[rows, cols]
+            view[inside] *= self.miss
 
     def _values(self, step: int, pose: Pose, peers: Peers) -> np.ndarray:
-        age = (step - self.seen_step) / self.memory_steps
-        return cast(np.ndarray, (1.0 - np.exp(-age)) * self.mask)
+        return self.mass
 
     def _ahead_of(self, p: Pose, px: np.ndarray, py: np.ndarray) -> np.ndarray:
         """The samples in the swath a footprint wide straight ahead of pose ``p``."""
         c, s = math.cos(p.heading_rad), math.sin(p.heading_rad)
         along = (px - p.x_m) * c + (py - p.y_m) * s
         across = -(px - p.x_m) * s + (py - p.y_m) * c
-        return (along > 0.0) & (np.abs(across) <= self.width_m / 2.0)
+        return np.asarray((along > 0.0) & (np.abs(across) <= self.width_m / 2.0))
 
     def heading(self, step: int, pose: Pose, q: np.ndarray, peers: Peers) -> float:
         xy, g = pose.xy, self.sc.guidance
@@ -364,10 +383,10 @@ def _grown(area: SearchArea, x: np.ndarray, y: np.ndarray, grow_m: float) -> np.
     """Which points lie within ``grow_m`` of the area (boolean array)."""
     if area.kind == "circle":
         cx, cy, r = area.circle()
-        return (x - cx) ** 2 + (y - cy) ** 2 <= (r + grow_m) ** 2
+        return np.asarray((x - cx) ** 2 + (y - cy) ** 2 <= (r + grow_m) ** 2)
     (x0, y0), (x1, y1) = area.rect()
     dx, dy = np.maximum(np.maximum(x0 - x, x - x1), 0.0), np.maximum(np.maximum(y0 - y, y - y1), 0.0)
-    return np.hypot(dx, dy) <= grow_m
+    return np.asarray(np.hypot(dx, dy) <= grow_m)
 
 
 STRATEGIES: dict[SearchName, type[Chapter] | type[Lawnmower] | type[RandomLegs] | type[Coverage]] = {

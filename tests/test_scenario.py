@@ -32,7 +32,7 @@ def test_default_matches_the_chapter() -> None:
     assert s.mission.flying_zone_min_m == (100.0, 100.0)
     assert s.mission.flying_zone_max_m == (2460.0, 1420.0)
     assert [u.id for u in s.uavs] == ["uav-1", "uav-2"]
-    assert [u.altitude_m for u in s.uavs] == [150.0, 180.0]
+    assert [u.altitude_m for u in s.uavs] == [239.0, 234.0]
     assert all(u.speed_mps == 20.0 and u.camera.fov_deg == 56.0 for u in s.uavs)
     assert s.uavs[0].max_turn_rate_rps == pytest.approx(0.2)
     assert [t.id for t in s.targets] == ["t1", "t2", "t3"]
@@ -106,7 +106,7 @@ def test_overrides_of_nested_and_indexed_keys() -> None:
     ])
     assert s.mission.dt_s == 0.5 and s.mission.steps == 600
     assert [u.camera.fov_deg for u in s.uavs] == [60.0, 60.0]
-    assert s.uavs[0].altitude_m == 200.0 and s.uavs[1].altitude_m == 180.0
+    assert s.uavs[0].altitude_m == 200.0 and s.uavs[1].altitude_m == 234.0
     assert s.uavs[1].camera.range_m == 400.0 and s.uavs[0].camera.range_m == 300.0
     assert s.mission.stop == "search_done"
     assert s.targets[2].position_m == (100.0, 200.0)

@@ -188,13 +188,15 @@ def _rotated(points: np.ndarray, pose: Pose) -> np.ndarray:
 
 
 @pytest.mark.parametrize("heading_deg", [0.0, 45.0])
-def test_coverage_note_marks_the_footprint_and_values_regrow(heading_deg: float) -> None:
+def test_coverage_note_clears_the_footprint_and_the_mass_refills_from_its_edge(heading_deg: float) -> None:
     """``Coverage.note`` of a pose at step k: the cells well inside its nadir
-    footprint are worth ~0 at k, little at k + 1, more and more with age, ~1
-    after a long time; no cell beyond the footprint (by more than a cell) is
-    touched; noting the pose again, or an older pose of the same spot, changes
-    nothing. A memory that marks the wrong cells, cells never under the
-    camera, forgets, or lets an old pose overwrite a newer one fails."""
+    footprint are worth ~0 at k; no cell beyond the footprint (by more than
+    a cell) is touched; noting the pose again, or an older pose of the same
+    UAV, changes nothing. Then, step by step with nothing seen, the mass
+    flows back in: the footprint's rim refills before its centre, every
+    cell rises, none above 1, and the blur loses no mass. A memory that
+    marks the wrong cells, cells never under the camera, refills everywhere
+    at once, loses mass, or lets a stale pose clear a cell again fails."""
     sc = h.scenario("guidance.search=coverage", h.ONE_UAV, h.NO_TARGETS, h.SMALL_RECT)
     uav, grid = sc.uavs[0], BeliefModel.from_scenario(sc).grid
     cov = Coverage(sc, uav, Where(sc.search_areas[0], h.zone_of(sc), 0, 1), grid)
@@ -202,24 +204,33 @@ def test_coverage_note_marks_the_footprint_and_values_regrow(heading_deg: float)
     cx, cy = np.meshgrid(grid.centres_x, grid.centres_y)
     centres = np.c_[cx.ravel(), cy.ravel()]
     pose, k, width = Pose(600.0, 400.0, uav.altitude_m, math.radians(heading_deg)), 50, footprint_width_m(uav)
-    before = cov._values(k, pose, nobody).ravel()
+    before = cov._values(k, pose, nobody).ravel().copy()
     rel = np.abs(_rotated(centres, pose)).max(axis=1)
+    dist = np.hypot(*(centres - pose.xy).T)
     core, beyond = rel <= 0.3 * width, rel > width / 2 + grid.cell_m
+    centre, rim = dist <= 2 * grid.cell_m, (dist > 0.3 * width) & (dist <= 0.35 * width)
     assert np.all(before[core] == 1.0), "never-seen cells in the area are not worth 1"
-    cov.note([(k, pose)])
-    values = {dk: cov._values(k + dk, pose, nobody).ravel() for dk in (0, 1, 10, 100, 1000, 100_000)}
-    assert values[0][core].max() < 1e-9
-    assert values[1][core].max() < 0.05
-    assert np.all(values[10][core] > values[1][core]) and np.all(values[100][core] > values[10][core])
-    assert np.all(values[1000][core] > values[100][core]) and values[100_000][core].min() > 0.99
-    touched = np.flatnonzero(beyond & (cov._values(k, pose, nobody).ravel() != before))
+    cov.note(k, [("uav-1", k, pose)])
+    now = cov._values(k, pose, nobody).ravel().copy()
+    assert now[core].max() < 1e-9
+    touched = np.flatnonzero(beyond & (np.abs(now - before) > 1e-12))
     assert len(touched) == 0, (
         f"{len(touched)} cells beyond the footprint marked seen, up to "
         f"{rel[touched].max():.0f} m from the UAV in its frame (half footprint {width / 2:.0f} m)"
     )
-    marked = cov.seen_step.copy()
-    cov.note([(k, pose), (k - 20, pose)])
-    assert np.array_equal(cov.seen_step, marked), "noting the same or an older pose changed the memory"
+    marked = cov.mass.copy()
+    cov.note(k, [("uav-1", k, pose), ("uav-1", k - 20, pose)])
+    assert np.array_equal(cov.mass, marked), "noting the same or an older pose changed the memory"
+    values, total = [now], cov.mass.sum()
+    for dk in range(1, 101):
+        cov.note(k + dk, [("uav-1", k, pose)])  # the same stale pose: it must not clear again
+        if dk in (1, 10, 100):
+            values.append(cov._values(k + dk, pose, nobody).ravel().copy())
+    assert cov.mass.sum() == pytest.approx(total, rel=1e-9), "the spread lost or made mass"
+    for older, newer in zip(values, values[1:]):
+        assert np.all(newer[core] > older[core])
+    assert values[1][rim].mean() > 2 * values[1][centre].mean() > 0.0, "the rim does not refill first"
+    assert values[-1].max() <= 1.0 + 1e-12 and values[-1][core].min() > 0.2
 
 
 def _coverage_alone() -> tuple[tuple[str, ...], float]:

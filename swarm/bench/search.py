@@ -13,9 +13,11 @@ counts as 600 s.
   strategy and its switch rule (``guidance.search=chapter``,
   ``tracking.switch=on_detection``); ``search_time_chapter_max_s`` and
   ``search_time_chapter_done`` (the share done within 600 s) beside it;
-- ``time_to_find_all_mean_s``: per strategy (``guidance.search``, the
-  scenario's switch rule otherwise), until every target was seen;
-  ``found_all_within_600_s``: per strategy, the share of cases.
+- ``time_to_find_all_mean_s``: per strategy (``guidance.search``), until
+  every target was seen, in a pure search (``tracking.min_searchers=2``:
+  both UAVs keep searching, so the figure is the strategy's alone, not the
+  trade between searching and tracking); ``found_all_within_600_s``: per
+  strategy, the share of cases.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ CASE = (
     'target_draw.within="flying_zone"',
     "mission.stop=all_found",
 )
+PURE_SEARCH = "tracking.min_searchers=2"  # the case's two UAVs keep searching
 
 
 def _summaries(variants: dict[str, list[str]], seeds: range, horizon_s: float, workers: int) -> dict[str, list[dict[str, Any]]]:
@@ -75,7 +78,7 @@ def _times(summaries: list[dict[str, Any]], key: str, horizon_s: float) -> list[
 def search_quality(workers: int | None = None, seeds: range = SEEDS, horizon_s: float = HORIZON_S) -> dict[str, Any]:
     """The figures of the module's docstring (``found_all_within_600_s``: within ``horizon_s``)."""
     variants = {"chapter-rule": ["guidance.search=chapter", "tracking.switch=on_detection"]}
-    variants.update({name: [f"guidance.search={name}"] for name in SEARCHES})
+    variants.update({name: [f"guidance.search={name}", PURE_SEARCH] for name in SEARCHES})
     got = _summaries(variants, seeds, horizon_s, workers or os.cpu_count() or 1)
     chapter = _times(got["chapter-rule"], "search_time_s", horizon_s)
     n = len(seeds)

@@ -109,7 +109,7 @@ SCHEMA: dict[str, Field] = {
     "sensor.beta": UNIT,
     "sensor.position_sigma_m": NONNEG,
     "guidance.search": Field("str", choices=SEARCHES),
-    "guidance.coverage_memory_s": POS,
+    "guidance.coverage_diffusion_m2ps": POS,
     "guidance.weights": Field("float", 0, length=4),
     "guidance.segment_width_deg": POS,
     "guidance.lookahead_s": POS,

@@ -54,7 +54,7 @@ class SearchArea:
         x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
         if self.kind == "circle":
             cx, cy, r = self.circle()
-            return (x - cx) ** 2 + (y - cy) ** 2 <= r * r
+            return np.asarray((x - cx) ** 2 + (y - cy) ** 2 <= r * r)
         (x0, y0), (x1, y1) = self.rect()
         return (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
 
@@ -141,7 +141,7 @@ class SensorSpec:
 @dataclass(frozen=True)
 class GuidanceSpec:
     search: Search
-    coverage_memory_s: float
+    coverage_diffusion_m2ps: float
     weights: tuple[float, float, float, float]
     segment_width_deg: float
     lookahead_s: float

@@ -84,7 +84,9 @@ def _record(r: ObsRecord) -> list[Any]:
     """[origin, seq, step, numbers] or, not float32-exact, [origin, seq, step, numbers, 8];
     numbers: x, y, h, heading, pan, tilt, then the detections' x, y."""
     p, g = r.pose, r.gimbal
-    nums = (float(p.x_m), float(p.y_m), float(p.h_m), float(p.heading_rad), float(g.pan_rad), float(g.tilt_rad))
+    nums: tuple[float, ...] = (
+        float(p.x_m), float(p.y_m), float(p.h_m), float(p.heading_rad), float(g.pan_rad), float(g.tilt_rad)
+    )
     if len(r.detections):
         nums += tuple(np.asarray(r.detections, dtype=float).ravel().tolist())
     block = _float32_block(nums)
