@@ -30,12 +30,12 @@ from typing import Protocol
 
 import numpy as np
 
+from swarm.config.rng import rng_for
 from swarm.config.types import Scenario, SearchArea, UavSpec
 from swarm.config.vocab import Search as SearchName
 from swarm.core import guidance as gd
 from swarm.core.diffusion import Diffusion
 from swarm.core.grid import Grid
-from swarm.core.rng import rng_for
 from swarm.protocol.records import Pose
 
 

@@ -5,7 +5,8 @@
     swarm sweep SWEEP.toml [--out DIR] [--jobs N] [--runner inproc|zenoh] [--scheduler ADDRESS]
                               run a parameter sweep (see swarm.sweep); resumes where it stopped
     swarm plot DIR [--panel KEY=METRIC,...]   draw a sweep's figures from DIR/aggregate.csv
-    swarm scenario            print the built-in default scenario (commented TOML)
+    swarm scenario            print the built-in default scenario (commented TOML;
+                              --uavs N: with a [fleet] of N UAVs)
     swarm bench               print the benchmark figures as one JSON object
     swarm router [--listen ENDPOINT]
     swarm world SCENARIO (--connect ENDPOINT | --listen ENDPOINT) [--run-id ID] [--out DIR]
@@ -28,7 +29,7 @@ from typing import Sequence
 from swarm.config import loader as scn
 from swarm.config.schema import ScenarioError
 from swarm.config.types import Scenario
-from swarm.config.vocab import RUNNERS, TIME_MODES
+from swarm.config.vocab import LAYOUTS, RUNNERS, TIME_MODES
 from swarm.sweep.spec import SweepError
 
 log = logging.getLogger("swarm")
@@ -73,7 +74,9 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("dir", help="the sweep's folder")
     plot.add_argument("--panel", metavar="KEY=METRIC,METRIC,...",
                       help="also one figure of these measures against the swept KEY (plots/panel__vs__KEY.png)")
-    sub.add_parser("scenario", help="print the built-in default scenario")
+    scenario = sub.add_parser("scenario", help="print the built-in default scenario")
+    scenario.add_argument("--uavs", type=int, help="with a [fleet] of this many UAVs instead of its two")
+    scenario.add_argument("--layout", default="line", choices=LAYOUTS, help="the fleet's start layout (default: line)")
     bench = sub.add_parser("bench", help="print benchmark figures as JSON")
     bench.add_argument("--quick", action="store_true", help="fewer repeats (for a smoke check)")
     router = sub.add_parser("router", help="run a Zenoh router for swarms on several hosts")
@@ -170,8 +173,15 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_scenario(_: argparse.Namespace) -> int:
-    sys.stdout.write(scn.default_text())
+def cmd_scenario(args: argparse.Namespace) -> int:
+    if args.uavs is None:
+        sys.stdout.write(scn.default_text())
+        return 0
+    try:
+        sys.stdout.write(scn.fleet_text(args.uavs, args.layout))
+    except ScenarioError as e:
+        print(f"swarm: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     return 0
 
 

@@ -9,9 +9,9 @@ import pytest
 from filterpy.kalman import predict as kf_predict
 from filterpy.kalman import update as kf_update
 
+from swarm.config.rng import rng_for
 from swarm.core import kalman, kernels
 from swarm.core.kalman import Kalman
-from swarm.core.rng import rng_for
 from swarm.core.tracker import cv_transition, position_measurement, white_accel_noise
 
 A, Q, R, H = cv_transition(0.5), white_accel_noise(0.5, 0.4), 9.0 * np.eye(2), position_measurement()

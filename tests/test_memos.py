@@ -8,8 +8,8 @@ import pytest
 
 from agents.belief import BeliefModel
 from swarm.config import loader as scn
+from swarm.config.rng import rng_for
 from swarm.core import probmap
-from swarm.core.rng import rng_for
 from swarm.drivers.lockstep import run_inproc
 
 

@@ -59,12 +59,12 @@ from swarm.bench import transcription
 from swarm.bench.search import search_quality
 from swarm.bench.sweep import sweep_throughput
 from swarm.config import loader as scn
+from swarm.config.rng import rng_for
 from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
 from swarm.core import probmap
 from swarm.core.camera import CameraPose, footprint_cells
 from swarm.core.grid import Grid
-from swarm.core.rng import rng_for
 
 
 def _median_s(fn: Callable[[], Any], repeats: int) -> float:

@@ -53,6 +53,11 @@ def _range_text(f: Field) -> str:
 
 
 def _check_value(f: Field, value: Any, path: str) -> Any:
+    if f.type == "floats":
+        if not isinstance(value, list | tuple) or not value:
+            raise ScenarioError(path, f"expected a non-empty array of numbers, got {show(value)}")
+        return tuple(_check_value(Field("float", f.lo, f.hi, f.lo_open, f.hi_open), v, f"{path}[{i}]")
+                     for i, v in enumerate(value))
     if f.type == "strs":
         if not isinstance(value, list | tuple):
             raise ScenarioError(path, f"expected an array of strings, got {show(value)}")
@@ -92,6 +97,11 @@ def _check_table(spath: str, raw: Any, path: str, partial: bool) -> Raw:
         elif not partial and (f is None or f.required):
             raise ScenarioError(sub, "missing key")
     return out
+
+
+def check_table(spath: str, raw: Any) -> Raw:
+    """The table at schema path ``spath`` alone, checked key by key (none required)."""
+    return _check_table(spath, raw, spath, partial=True)
 
 
 def _variant(spath: str, key: str) -> tuple[str, ...]:

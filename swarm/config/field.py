@@ -7,8 +7,9 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class Field:
-    """A key: ``type`` is "float" | "int" | "str" | "strs" (array of strings) | "tables"
-    (array of tables) | "table"."""
+    """A key: ``type`` is "float" | "int" | "str" | "strs" (array of strings) | "floats"
+    (a non-empty array of numbers, each within the bounds) | "tables" (array of
+    tables) | "table"."""
 
     type: str
     lo: float | None = None  # for "tables": the least number of items

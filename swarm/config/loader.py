@@ -18,7 +18,8 @@ from typing import Any, cast, get_args, get_origin, get_type_hints
 
 import tomli_w
 
-from swarm.config.check import check
+from swarm.config import fleet
+from swarm.config.check import check, check_table
 from swarm.config.field import NUM
 from swarm.config.links import LinkOverrides
 from swarm.config.schema import CHILDREN, DEFAULTS, SCHEMA, ScenarioError, join, show
@@ -100,8 +101,29 @@ def default_text() -> str:
     return (resources.files("swarm.config") / "default_scenario.toml").read_text(encoding="utf-8")
 
 
+UAVS_FROM, UAVS_TO = "# Both UAVs start at the home position", "# The chapter's first run"
+
+
+def fleet_text(count: int, layout: str = "line") -> str:
+    """The default scenario's text with its two ``[[uavs]]`` replaced by a
+    ``[fleet]`` of ``count`` UAVs (``swarm scenario --uavs N``); checked by loading it."""
+    text = default_text()
+    a, b = text.index(UAVS_FROM), text.index(UAVS_TO)
+    table = (
+        f"# A fleet of {count} UAVs (swarm/config/fleet.py): it replaces [[uavs]].\n"
+        f"[fleet]\ncount = {count}\nid_prefix = \"uav-\"\nlayout = \"{layout}\"      "
+        "# origin | line | grid | circle | random\n"
+        "altitudes_m = [239, 234]     # handed out in turn\nheading_deg = 90\n\n"
+    )
+    out = text[:a] + table + text[b:]
+    from_dict(tomllib.loads(out))
+    return out
+
+
 def from_dict(raw: Raw) -> Scenario:
     """Check a merged scenario dict (left unmodified) and build the Scenario."""
+    if "fleet" in raw:  # its keys checked first, then its UAVs made, then all checked
+        raw = fleet.expand(raw, check_table("fleet", raw["fleet"]))
     return cast(Scenario, _build(Scenario, check(_apply_defaults(raw))))
 
 

@@ -15,6 +15,7 @@ from swarm.config.vocab import (
     AREA_KINDS,
     CONSENSUS_CELLS,
     DRAW_WITHIN,
+    LAYOUTS,
     MOTIONS,
     PROFILES,
     SEARCHES,
@@ -99,6 +100,17 @@ SCHEMA: dict[str, Field] = {
     **_under("target_defaults", _TARGET, skip="id"),
     "targets": Field("tables", 0),
     **_under("targets[]", _TARGET),
+    "fleet": Field("table", required=False),  # swarm/config/fleet.py: expanded into [[uavs]]
+    "fleet.count": Field("int", 1, 4096),
+    "fleet.id_prefix": Field("str", pattern=r"[A-Za-z0-9_-]*[A-Za-z_-]"),  # not ending in a digit
+    "fleet.layout": Field("str", choices=LAYOUTS),
+    "fleet.altitudes_m": Field("floats", 0, lo_open=True),
+    "fleet.heading_deg": NUM,
+    "fleet.position_m": VEC,
+    "fleet.start_m": VEC,
+    "fleet.end_m": VEC,
+    "fleet.center_m": VEC,
+    "fleet.radius_m": NONNEG,
     "target_draw.count": Field("int", 0),
     "target_draw.motion": Field("str", choices=MOTIONS),
     "target_draw.speed_mps": Field("float", 0, length=2),  # [lo, hi]; hi <= mission.target_max_speed_mps

@@ -26,6 +26,7 @@ ConsensusCells = Literal["changed", "full"]
 DrawWithin = Literal["flying_zone", "search_areas"]  # target_draw.within: where drawn targets start
 Search = Literal["chapter", "lawnmower", "random", "coverage"]  # guidance.search: how a UAV searches
 Switch = Literal["by_assignment", "on_detection"]  # tracking.switch: when a UAV turns to tracking
+Layout = Literal["origin", "line", "grid", "circle", "random"]  # fleet.layout: where a fleet starts
 
 STRATEGIES: tuple[Strategy, ...] = get_args(Strategy)
 PROFILES: tuple[Profile, ...] = get_args(Profile)
@@ -41,3 +42,4 @@ CONSENSUS_CELLS: tuple[ConsensusCells, ...] = get_args(ConsensusCells)
 DRAW_WITHIN: tuple[DrawWithin, ...] = get_args(DrawWithin)
 SEARCHES: tuple[Search, ...] = get_args(Search)
 SWITCHES: tuple[Switch, ...] = get_args(Switch)
+LAYOUTS: tuple[Layout, ...] = get_args(Layout)

@@ -29,11 +29,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from swarm.config.rng import rng_for
 from swarm.config.types import Scenario
 from swarm.core.camera import CameraPose, footprint_cells, seen
 from swarm.core.grid import Grid
 from swarm.core.guidance import limit_turn, wrap_angle
-from swarm.core.rng import rng_for
 from swarm.protocol.records import Command, Gimbal, Pose
 from swarm.world.targets import scenario_targets
 

@@ -23,8 +23,8 @@ import math
 
 import numpy as np
 
+from swarm.config.rng import rng_for
 from swarm.config.types import Scenario, SearchArea, TargetDrawSpec, TargetSpec, Vec2
-from swarm.core.rng import rng_for
 
 UNIFORMS_PER_TARGET = 5
 

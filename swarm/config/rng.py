@@ -1,4 +1,5 @@
-"""Named random generators derived from a run's seed.
+"""Named random generators derived from a run's seed (in the config ring: the
+seed is the scenario's, and a fleet's random layout is drawn at load).
 
 Every random thing in a run draws from a generator made here from the run's
 seed and a name (for example ``rng_for(seed, "target", "t1")``), so that one
