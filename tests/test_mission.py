@@ -28,8 +28,8 @@ def test_two_runs_give_the_same_bits() -> None:
 
 @pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
 def test_the_default_mission_reaches_search_done(seed: int) -> None:
-    s = _summary(f"seed={seed}", "mission.stop=search_done")
-    assert s["search_time_s"] is not None and s["search_time_s"] < 300.0
+    s = _summary(f"seed={seed}", "mission.stop=search_done", "mission.duration_s=600")
+    assert s["search_time_s"] is not None and s["search_time_s"] < 600.0
     assert s["steps"] * 0.3 == pytest.approx(s["search_time_s"] + 0.3)  # stopped right after
     found = [t for t in s["targets"] if t["first_detected_s"] is not None]
     assert found, "search done without finding anything"

@@ -17,9 +17,10 @@ from swarm.drivers.radio import NetemRadio
 from swarm.protocol.records import ObsRecord
 
 # loss 0.3, delays of 1 to 20 steps (uniform jitter of 6 s at 0.3 s a step:
-# reordering), duplicates, and the two UAVs cut off from each other for 30 s
+# reordering), duplicates, and the two UAVs cut off from each other for 30 s;
+# seed 2: a target is detected at 44 s, so the tracks have something to converge
 HOSTILE = [
-    "fusion.strategy=replay", "mission.duration_s=120",
+    "fusion.strategy=replay", "mission.duration_s=120", "seed=2",
     "network.loss=0.3", "network.jitter_s=6.0", "network.duplicate=0.1",
     'network.partitions=[{start_s = 30.0, end_s = 60.0, a = ["uav-1"], b = ["uav-2"]}]',
 ]

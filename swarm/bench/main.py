@@ -56,6 +56,7 @@ from typing import Any, Callable
 import numpy as np
 
 from swarm.bench import transcription
+from swarm.bench.scale import scale_figures
 from swarm.bench.search import search_quality
 from swarm.bench.sweep import sweep_throughput
 from swarm.config import loader as scn
@@ -246,4 +247,5 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
     out.update(bench_fusion(sc))
     out.update(sweep_throughput(quick))
     out.update(search_quality())
+    out.update(scale_figures(steps=10 if quick else 100))
     return {k: (round(v, 9) if isinstance(v, float) else v) for k, v in out.items()}
