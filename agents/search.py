@@ -354,6 +354,23 @@ class Coverage:
         across = -(px - p.x_m) * s + (py - p.y_m) * c
         return np.asarray((along > 0.0) & (np.abs(across) <= self.width_m / 2.0))
 
+    def _halvings(self, xy: np.ndarray, px: np.ndarray, py: np.ndarray, peers: Peers) -> np.ndarray:
+        """How many times each sample's value is halved: once for each
+        searching peer nearer to it (a soft split between the searchers), and
+        once for each searching peer of a lower id whose swath ahead holds it
+        (what it flies over next is its to see: the tie-break of two UAVs at
+        one point)."""
+        count = np.zeros(px.shape, dtype=np.int64)
+        if peers.searching:
+            own = np.hypot(px - xy[0], py - xy[1])
+            others = np.array(peers.searching)
+            d = np.hypot(px[None] - others[:, 0, None, None], py[None] - others[:, 1, None, None])
+            count += (d < own[None]).sum(axis=0)
+        for uid, p in peers.searching_poses:
+            if uid < self.uav.id:
+                count += self._ahead_of(p, px, py)
+        return count
+
     def heading(self, step: int, pose: Pose, q: np.ndarray, peers: Peers) -> float:
         xy, g = pose.xy, self.sc.guidance
         value = self._values(step, pose, peers)
@@ -363,12 +380,7 @@ class Coverage:
         on_map = (px >= 0) & (py >= 0) & (px < self.grid.size_m[0]) & (py < self.grid.size_m[1])
         iy, ix = self.grid.index_of(px, py)
         v = np.where(on_map, value[iy, ix], 0.0)
-        for other in peers.searching:  # a soft split: cells nearer a searching peer count half
-            nearer = np.hypot(px - other[0], py - other[1]) < np.hypot(px - xy[0], py - xy[1])
-            v = np.where(nearer, 0.5 * v, v)
-        for uid, p in peers.searching_poses:  # what a searching peer of a lower id flies over next is its
-            if uid < self.uav.id:             # to see (the tie-break of two UAVs at one point)
-                v = np.where(self._ahead_of(p, px, py), 0.5 * v, v)
+        v = v * 0.5 ** self._halvings(xy, px, py, peers)  # halving by a power of two: exact
         turn = np.abs(np.array([gd.wrap_angle(a - pose.heading_rad) for a in self.angles]))
         flown = self.along_m[None, :] + self.uav.min_turn_radius_m * turn[:, None]
         scores = (v * np.exp(-flown / self.discount_m)).sum(axis=1)
