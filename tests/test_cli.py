@@ -57,3 +57,31 @@ def test_swarm_run_writes_the_run_folder_and_says_what_happened(tmp_path: Path) 
     assert "100 steps" in r.stdout and "real time" in r.stdout and str(out) in r.stdout
     assert scn.from_dict(tomllib.loads((out / "scenario.toml").read_text())).seed == 4
     assert len((out / "timeline.jsonl").read_text().splitlines()) == 100
+
+
+def test_the_result_paragraph_counts_a_swarm_by_mode_and_names_a_pair() -> None:
+    """Up to 8 UAVs (and targets) are named one by one; a bigger swarm is
+    counted by final mode (the trackers named when few, the tracks in all)
+    and a swarm's worth of targets by the first and last seen."""
+    from swarm.outputs.run_folder import result_paragraph
+
+    def summary(n_uavs: int, n_targets: int) -> dict:
+        agents = [{"id": f"uav-{i:02d}", "final_mode": "target_tracking" if i % 5 == 0 else "global_search",
+                   "tracks": i % 3} for i in range(1, n_uavs + 1)]
+        targets = [{"id": f"t{i}", "first_detected_s": 10.0 * i if i % 2 else None, "first_detected_by": "uav-01"}
+                   for i in range(1, n_targets + 1)]
+        return {"search_time_s": None, "targets": targets, "all_found": False, "agents": agents,
+                "wall_time_s": 1.0, "sim_time_s": 30.0, "steps": 100, "runner": "inproc"}
+
+    pair = result_paragraph(summary(2, 3))
+    assert "uav-01 global_search (1 tracks), uav-02 global_search (2 tracks)" in pair
+    assert "t1 first seen at 10.0 s by uav-01." in pair and "t2 never seen." in pair
+    swarm = result_paragraph(summary(64, 40))
+    trackers = ", ".join(f"uav-{i:02d}" for i in range(5, 65, 5))
+    held = sum(i % 3 for i in range(1, 65))
+    assert f"At the end: 64 UAVs, 52 global_search, 12 target_tracking; {held} tracks held in all." in swarm
+    assert trackers not in swarm  # 12 trackers: counted, not named
+    assert "20 of 40 targets found. The first seen at 10.0 s, the last at 390.0 s." in swarm
+    assert "uav-07" not in swarm and "t2 " not in swarm
+    few = result_paragraph(summary(16, 3))
+    assert "16 UAVs, 13 global_search, 3 target_tracking (uav-05, uav-10, uav-15);" in few

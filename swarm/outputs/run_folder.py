@@ -81,6 +81,24 @@ def write_run(
     write_json_atomic(out / SUMMARY, summary)
 
 
+LISTED_UP_TO = 8  # UAVs named one by one in the paragraph; a bigger swarm is counted by mode
+
+
+def _final_modes(agents: list[dict[str, Any]]) -> str:
+    """Each UAV's final mode and tracks; for more than ``LISTED_UP_TO``, the
+    count in each mode (the trackers named when few) and the tracks in all."""
+    if len(agents) <= LISTED_UP_TO:
+        return ", ".join(f"{a['id']} {a['final_mode']} ({a['tracks']} tracks)" for a in agents)
+    by_mode: dict[str, list[str]] = {}
+    for a in agents:  # in the summary's (natural) order
+        by_mode.setdefault(a["final_mode"], []).append(a["id"])
+    counted = []
+    for mode, ids in sorted(by_mode.items(), key=lambda item: (-len(item[1]), item[0])):
+        named = f" ({', '.join(ids)})" if mode == "target_tracking" and len(ids) <= LISTED_UP_TO else ""
+        counted.append(f"{len(ids)} {mode}{named}")
+    return f"{len(agents)} UAVs, {', '.join(counted)}; {sum(a['tracks'] for a in agents)} tracks held in all"
+
+
 def result_paragraph(summary: Mapping[str, Any]) -> str:
     """The one-paragraph result the CLI prints."""
     parts = []
@@ -92,13 +110,17 @@ def result_paragraph(summary: Mapping[str, Any]) -> str:
     else:
         found = sum(t["first_detected_s"] is not None for t in summary["targets"])
         parts.append(f"{found} of {n} targets found.")
-    for t in summary["targets"]:
-        if t["first_detected_s"] is not None:
-            parts.append(f"{t['id']} first seen at {t['first_detected_s']:.1f} s by {t['first_detected_by']}.")
-        else:
-            parts.append(f"{t['id']} never seen.")
-    modes = ", ".join(f"{a['id']} {a['final_mode']} ({a['tracks']} tracks)" for a in summary["agents"])
-    parts.append(f"At the end: {modes}.")
+    seen = sorted(t["first_detected_s"] for t in summary["targets"] if t["first_detected_s"] is not None)
+    if n > LISTED_UP_TO:  # a swarm's worth of targets: the first and the last seen
+        if seen:
+            parts.append(f"The first seen at {seen[0]:.1f} s, the last at {seen[-1]:.1f} s.")
+    else:
+        for t in summary["targets"]:
+            if t["first_detected_s"] is not None:
+                parts.append(f"{t['id']} first seen at {t['first_detected_s']:.1f} s by {t['first_detected_by']}.")
+            else:
+                parts.append(f"{t['id']} never seen.")
+    parts.append(f"At the end: {_final_modes(summary['agents'])}.")
     wall = summary["wall_time_s"]
     factor = summary["sim_time_s"] / wall if wall > 0 else float("inf")
     parts.append(
