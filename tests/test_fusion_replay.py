@@ -438,7 +438,7 @@ def test_a_peer_silent_past_gone_after_catches_up_when_heard_again() -> None:
     everything = frozenset((r.origin, r.seq) for r in every(recs))
     ch = Channel(6, cut=lambda k, a, b: 10 <= k < 130 and "uav-3" in (a, b))  # 120 steps > gone_after
     fusions = {u: Replay(MODEL, u, IDS) for u in IDS}
-    assert fusions["uav-1"].gone_after < 120
+    assert fusions["uav-1"].book.gone_after < 120
     last = run(recs, n_rec + 150, ch, fusions,
                until=lambda k: k >= n_rec and all(f.holdings() == everything for f in fusions.values()))  # fmt: skip
     assert all(f.holdings() == everything for f in fusions.values())
@@ -462,7 +462,7 @@ def test_the_budget_holds_and_the_own_record_always_goes() -> None:
         assert steps == sorted(steps)
         for r in out.records:
             sends.setdefault(r.step, []).append(k)
-        if k > f.gone_after:  # nobody heard from for that long: only the own record goes
+        if k > f.book.gone_after:  # nobody heard from for that long: only the own record goes
             assert len(out.records) == 1
     # nobody heard from, so owed everything: resent after 10, 20, then 40 steps
     assert sends[0] == [0, 10, 30, 70]
@@ -536,7 +536,7 @@ def test_compaction_keeps_the_store_bounded_on_a_long_mission() -> None:
         held = g.holdings()
         assert held == everything - {(u, n - 1) for u in IDS if u != g.id}
         assert_same(g.belief, fold(MODEL, [r for r in every(recs) if (r.origin, r.seq) in held], n - 1))
-    assert len(f._sent_at) <= peak[0]
+    assert len(f.book.sent_at) <= peak[0] and len(f.book.holders) <= peak[0]
     # with the peers' last records in, all three hold the oracle
     oracle = fold(MODEL, every(recs), n - 1)
     assert np.any(oracle.q < 0.1)

@@ -34,6 +34,7 @@ class Checkpoints:
         self.ring: dict[int, Belief] = {}
         self.settled: Kept | None = None
         self.base: Kept | None = None
+        self.pending: int | None = None  # a step whose checkpoints are to be taken again
 
     def keeps(self, s: int, settle: int | None, end: int) -> bool:
         """Whether a fold to step ``end`` copies its belief at the end of
@@ -57,6 +58,20 @@ class Checkpoints:
                     del self.ring[t]
         if s == settle and copy is not None:  # (keeps(settle) is True: there is a copy)
             self.settled = (s, copy)
+
+    def retake_later(self, s: int) -> None:
+        """The belief took one more record at step ``s`` (without a
+        rollback): its checkpoints of s are to be taken again, once, by
+        :meth:`settle_pending` (records arrive one by one: a step's dozens
+        of appends cost one copy)."""
+        self.pending = s
+
+    def settle_pending(self, belief: Belief) -> None:
+        """Take the checkpoints :meth:`retake_later` asked for, of ``belief``
+        as it is now (the caller settles before the belief moves on)."""
+        if self.pending is not None:
+            self.retake(self.pending, belief)
+            self.pending = None
 
     def retake(self, s: int, belief: Belief) -> None:
         """``belief`` took one more record at step ``s`` (without a

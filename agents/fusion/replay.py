@@ -42,6 +42,11 @@ Theory of operation.
   bit-equal to what the fold from scratch held at that step, and the replay
   does the same operations in the same order, so the result is bit-identical
   to ``fold(model, held, k)``.
+The record store is :mod:`agents.fusion.store`, the peer knowledge and the
+resend schedule :mod:`agents.fusion.peers` (which evaluates the rules
+below without a pass over records x peers), the checkpoints
+:mod:`agents.fusion.checkpoints`; this module is the fold and the contract.
+
 * **Anti-entropy (Scuttlebutt style).** The digest is, per origin, the
   highest seq n such that all of 0..n are held (-1 if seq 0 is missing).
   Every bundle carries the sender's digest. Of each peer, a receiver keeps
@@ -118,7 +123,6 @@ reach a result goes over sorted keys.
 
 from __future__ import annotations
 
-import bisect
 from collections.abc import Iterable, Sequence
 
 from agents.belief import (
@@ -132,24 +136,19 @@ from agents.belief import (
 )
 from agents.fusion.base import SharedView
 from agents.fusion.checkpoints import Checkpoints
+from agents.fusion.peers import PeerBook
 from agents.fusion.sizes import RECORD_BYTES, header_size, record_size
+from agents.fusion.store import Key, RecordStore, order
 from swarm.config.vocab import UavMode
 from swarm.core.tracker import Track, TrackerState
-from swarm.protocol.records import ObsRecord, Pose, RadioBundle
+from swarm.protocol.records import Digest, ObsRecord, Pose, RadioBundle
 
 # checkpoints at every one of the newest DENSE_STEPS steps (fewer if the map is
 # large: at most DENSE_BYTES of them), so that a record d steps late replays
 # d + 1 steps, not up to d + checkpoint_every
 DENSE_STEPS = 64
 DENSE_BYTES = 8 << 20
-MAX_DOUBLINGS = 2  # of the resend interval of a record a peer may hold above a gap
-
-Key = tuple[str, int]  # (origin, seq)
 ImprintKey_s = tuple[ImprintKey, ...]  # a record's imprints
-
-
-def _order(rec: ObsRecord) -> Key:
-    return (rec.origin, rec.seq)
 
 
 def fold(model: BeliefModel, records: Iterable[ObsRecord], step: int) -> Belief:
@@ -159,7 +158,7 @@ def fold(model: BeliefModel, records: Iterable[ObsRecord], step: int) -> Belief:
     by_step: dict[int, dict[Key, ObsRecord]] = {}
     for rec in records:
         if rec.step <= step:
-            by_step.setdefault(rec.step, {}).setdefault(_order(rec), rec)
+            by_step.setdefault(rec.step, {}).setdefault(order(rec), rec)
     belief = Belief.initial(model)
     for s in range(step + 1):
         belief.advance(model, s)
@@ -189,35 +188,19 @@ class Replay:
         if checkpoint_every < 1 or checkpoints < 1 or resend_after < 1 or relay_grace < 0:
             raise ValueError("checkpoint_every, checkpoints and resend_after must be >= 1, relay_grace >= 0")
         self.model, self.id = model, uav_id
-        self.uav_ids = tuple(sorted(set(uav_ids) | {uav_id}))
+        self.book = PeerBook(uav_id, uav_ids, resend_after, relay_grace)
+        self.uav_ids = self.book.uav_ids
+        self.store = RecordStore()
         self.budget_bytes = budget_bytes
         self.checkpoint_every = checkpoint_every
         if dense_steps is None:  # as many as fit in DENSE_BYTES, at most DENSE_STEPS
             dense_steps = min(DENSE_STEPS, DENSE_BYTES // max(1, Belief.initial(model).q.nbytes))
-        self.resend_after, self.relay_grace = resend_after, relay_grace
-        self.head_resend_after = max(1, resend_after // 2)
-        self.gone_after = resend_after << (MAX_DOUBLINGS + 1)
         self.live_window = checkpoint_every
         self.belief = Belief.initial(model)
         self._done = -1  # the last step whose records are all folded into belief
         self._dirty: int | None = None  # earliest step of a record added at or before _done
-        # the store
-        self._records: dict[Key, ObsRecord] = {}
-        self._by_step: dict[int, list[ObsRecord]] = {}  # each list sorted by (origin, seq)
-        self._keys: list[tuple[int, str, int]] = []  # (step, origin, seq) of every record stored, sorted
-        self._seqs: dict[str, list[int]] = {}  # origin -> seqs stored, sorted
-        self._sent_at: dict[Key, int] = {}  # step of the last broadcast sent or overheard (relays)
-        self._tries: dict[Key, int] = {}  # how many times this UAV sent it
-        self._wm: dict[str, int] = {}  # origin -> highest contiguous seq held
-        self._above: dict[str, set[int]] = {}  # origin -> seqs held above wm + 1
-        self._newest: dict[str, int] = {}  # origin -> newest step held
-        # what the peers hold: peer -> origin -> watermark (max over the digests heard)
-        self._peer_wm: dict[str, dict[str, int]] = {}
-        self._peer_step: dict[str, int] = {}  # peer -> step of its newest bundle heard
-        self._peer_has: dict[str, set[Key]] = {}  # peer -> records above its watermark it sent
         self._poses: dict[str, tuple[int, Pose]] = {}
         self._own: ObsRecord | None = None
-        self._start: int | None = None  # the step of this UAV's first bundle
         # checkpoints: copies of the belief at the end of a step, never mutated
         self._kept = Checkpoints(checkpoint_every, checkpoints, dense_steps)
         self._view: tuple[int, list[Track]] = (-1, [])  # the confirmed tracks at the end of step k - 1
@@ -233,22 +216,10 @@ class Replay:
         if bundle.sender == self.id:
             return
         self._note_pose(bundle.sender, bundle.step, bundle.pose)
-        if bundle.step > self._peer_step.get(bundle.sender, -1):
-            self._peer_step[bundle.sender] = bundle.step
-        known = self._peer_wm.setdefault(bundle.sender, {})
-        for origin, n in bundle.digest:
-            if n > known.get(origin, -1):
-                known[origin] = n
-        has = self._peer_has.setdefault(bundle.sender, set())
-        if has:
-            has -= {k for k in has if k[1] <= known.get(k[0], -1)}
+        self.book.hear(bundle.sender, bundle.step, bundle.digest)
         for rec in bundle.records:
             self._add(rec)
-            key = _order(rec)
-            if rec.seq > known.get(rec.origin, -1):
-                has.add(key)  # the sender holds what it sends
-            if rec.origin != bundle.sender and key in self._records:  # an overheard relay
-                self._sent_at[key] = max(self._sent_at.get(key, -1), bundle.step)
+            self.book.sent_by(bundle.sender, rec, order(rec) in self.store.records, bundle.step)
 
     def observe(self, step: int, own: ObsRecord) -> list[str]:
         if own.origin != self.id or own.step != step:
@@ -267,28 +238,13 @@ class Replay:
         if own is not None:
             records.append(own)
             size += record_size(own)
-            self._sent_at[_order(own)] = step
-            self._tries[_order(own)] = self._tries.get(_order(own), 0) + 1
-        if self._start is None:
-            self._start = step
-        peers = [p for p in sorted((set(self.uav_ids) | set(self._peer_wm)) - {self.id}) if not self._gone(p, step)]
-        candidates: list[tuple[int, tuple[int, str, int], ObsRecord]] = []
-        for origin in sorted(self._seqs):
-            others = [p for p in peers if p != origin]
-            if not others:
-                continue
-            seqs = self._seqs[origin]
-            lo = min(self._peer_wm.get(p, {}).get(origin, -1) for p in others)
-            for seq in seqs[bisect.bisect_right(seqs, lo):]:  # every peer holds those below
-                rec = self._records[(origin, seq)]
-                if rec is own:
-                    continue
-                last = self._sent_at.get((origin, seq))
-                kinds = [n for n in (self._need(p, rec, last, step) for p in others) if n]
-                if kinds:  # by need, own records before relays (the origin is their surest holder), oldest first
-                    candidates.append((2 * min(kinds) + (origin != self.id), (rec.step, origin, seq), rec))
+            self.book.note_sent(order(own), step)
+        if self.budget_bytes - size < RECORD_BYTES + 2:  # no room for any other record: nothing to choose
+            if self.book.start is None:
+                self.book.start = step
+            return RadioBundle(self.id, step, pose, mode, tuple(records), digest)
         picked: list[ObsRecord] = []
-        for _need_rank, _age, rec in sorted(candidates, key=lambda c: (c[0], c[1])):
+        for _rank, _age, rec in sorted(self.book.candidates(step, self.store, own), key=lambda c: (c[0], c[1])):
             if self.budget_bytes - size < RECORD_BYTES + 2:
                 break
             n = record_size(rec)
@@ -296,47 +252,12 @@ class Replay:
                 picked.append(rec)
                 size += n
         for rec in picked:
-            key = _order(rec)
-            self._sent_at[key] = step
-            self._tries[key] = self._tries.get(key, 0) + 1
+            self.book.note_sent(order(rec), step)
         records += sorted(picked, key=lambda r: (r.step, r.origin, r.seq))
         return RadioBundle(self.id, step, pose, mode, tuple(records), digest)
 
     def poses(self) -> dict[str, tuple[int, Pose]]:
         return dict(sorted(self._poses.items()))
-
-    def _need(self, peer: str, rec: ObsRecord, last: int | None, step: int) -> int:
-        """Whether to send ``rec`` (last broadcast at ``last``) for ``peer``:
-        0 no (it holds it, or may still be receiving it); 1 it surely lacks
-        it (the record just above its watermark); 2 it may lack it (above a
-        gap); 3 it was never heard from (so it is owed everything)."""
-        key = _order(rec)
-        wm = self._peer_wm.get(peer, {}).get(rec.origin, -1)
-        if peer == rec.origin or rec.seq <= wm or key in self._peer_has.get(peer, ()):
-            return 0
-        heard = self._peer_step.get(peer)
-        if heard is None:
-            return 3 if last is None or step - last >= self._backoff(key) else 0
-        kind = 1 if rec.seq == wm + 1 else 2
-        if last is None:  # only its origin broadcast it (at its step)
-            return kind if heard >= rec.step + self.relay_grace else 0
-        if kind == 1:
-            return kind if heard >= last + self.head_resend_after else 0
-        return kind if heard >= last + self.resend_after and step - last >= self._backoff(key) else 0
-
-    def _gone(self, peer: str, step: int) -> bool:
-        """Not heard from for ``gone_after`` steps (since this UAV's first
-        bundle if never): left out of the bundles until heard again. By then
-        the timing rules owe it nothing new anyway; this keeps a dead peer
-        (which also blocks compaction) from costing a scan of the store."""
-        heard = self._peer_step.get(peer, self._start if self._start is not None else step)
-        return step - heard > self.gone_after
-
-    def _backoff(self, key: Key) -> int:
-        """Steps between sendings of a record no peer surely lacks:
-        ``resend_after``, doubling with each sending, up to
-        ``2 ** MAX_DOUBLINGS`` times that."""
-        return self.resend_after << min(self._tries.get(key, 1) - 1, MAX_DOUBLINGS)
 
     # -- beyond the contract ----------------------------------------------
     def fold_to(self, step: int) -> list[str]:
@@ -363,13 +284,14 @@ class Replay:
     def _fold(self, step: int, settle: int | None) -> list[str]:
         """:meth:`fold_to` without compaction, keeping the settled copy at the
         end of step ``settle`` if it replays it."""
+        self._kept.settle_pending(self.belief)
         belief, start, new_from = self.belief, self._done, self._done + 1
         lost: list[str] = []
         if self._dirty is not None and self._dirty <= self._done:
             belief, start = self._kept.restore(self._dirty, lambda: Belief.initial(self.model))
             self.stats["rollbacks"] += 1
         self._dirty = None
-        model, tracks = self.model, belief.tracks
+        model, tracks, by_step = self.model, belief.tracks, self.store.by_step
         plan: list[tuple[int, list[ImprintKey_s], TrackerState | None]] = []
         for s in range(start + 1, step + 1):  # the tracker halves first (see agents.belief) ...
             if s == step:
@@ -377,14 +299,14 @@ class Replay:
             gone = advance_tracks(model, tracks, s)
             if s >= new_from:
                 lost += gone
-            keys = [track_record(model, tracks, s, rec) for rec in self._by_step.get(s, ())]
+            keys = [track_record(model, tracks, s, rec) for rec in by_step.get(s, ())]
             plan.append((s, keys, tracks.copy() if self._kept.keeps(s, settle, step) else None))
         at, last = belief.step, belief.imprints
         for s, keys, kept in plan:  # ... then the map halves, each pass's working set hot in cache
             while at < s:  # as Belief.advance (the initial belief is at step 0, not -1)
                 advance_map(model, belief.q)
                 at += 1
-            for rec, ks in zip(self._by_step.get(s, ()), keys):
+            for rec, ks in zip(by_step.get(s, ()), keys):
                 map_record(model, belief.q, rec, ks)
             last = keys[-1] if keys else ()
             self._kept.put(s, None if kept is None else Belief(s, belief.q.copy(), kept, last), settle)
@@ -405,58 +327,36 @@ class Replay:
         if at != step - 1:
             return [], []
         uavs = []
-        for origin in sorted(self._seqs):
-            rec = self._newest_before(origin, step)
+        for origin in sorted(self.store.seqs):
+            rec = self.store.newest_before(origin, step)
             if rec is not None and rec.step >= step - 1 - timeout_steps:
                 uavs.append((origin, rec.pose))
         return tracks, uavs
 
-    def _newest_before(self, origin: str, step: int) -> ObsRecord | None:
-        for seq in reversed(self._seqs[origin]):  # seqs in step order (see compaction)
-            rec = self._records[(origin, seq)]
-            if rec.step < step:
-                return rec
-        return None
-
-    def digest(self) -> tuple[tuple[str, int], ...]:
+    def digest(self) -> Digest:
         """Sorted (origin, highest contiguous seq held) of every origin held."""
-        return tuple(sorted(self._wm.items()))
+        return self.store.digest()
 
     def holdings(self) -> frozenset[Key]:
         """(origin, seq) of every record held, those compacted away included."""
-        held = {(o, s) for o, n in self._wm.items() for s in range(n + 1)}
-        held |= {(o, s) for o, seqs in self._above.items() for s in seqs}
-        return frozenset(held)
+        return self.store.holdings()
 
     def store_size(self) -> tuple[int, int]:
         """(records stored, belief copies kept): what compaction bounds."""
-        return len(self._records), self._kept.copies()
+        self._kept.settle_pending(self.belief)
+        return len(self.store.records), self._kept.copies()
 
-    # -- the store ----------------------------------------------------------
+    # -- adding a record ------------------------------------------------------
     def _add(self, rec: ObsRecord) -> None:
-        key = _order(rec)
-        wm = self._wm.get(rec.origin, -1)
-        above = self._above.setdefault(rec.origin, set())
-        if rec.seq <= wm or rec.seq in above:
+        if self.store.holds(rec):
             self.stats["duplicates"] += 1
             return
         self._note_pose(rec.origin, rec.step, rec.pose)
         if self._kept.base is not None and rec.step <= self._kept.base[0]:
             self.stats["stale"] += 1  # cannot be folded any more (see compaction)
             return
-        if rec.seq == wm + 1:
-            wm += 1
-            while wm + 1 in above:
-                above.remove(wm + 1)
-                wm += 1
-        else:
-            above.add(rec.seq)
-        self._wm[rec.origin] = wm
-        self._newest[rec.origin] = max(self._newest.get(rec.origin, rec.step), rec.step)
-        self._records[key] = rec
-        bisect.insort(self._by_step.setdefault(rec.step, []), rec, key=_order)
-        bisect.insort(self._keys, (rec.step, rec.origin, rec.seq))
-        bisect.insort(self._seqs.setdefault(rec.origin, []), rec.seq)
+        self.store.put(rec)
+        self.book.index(rec.origin)
         if rec.step == self._done and self._dirty is None and self._commutes(rec):
             self._append(rec)
         elif rec.step <= self._done and (self._dirty is None or rec.step < self._dirty):
@@ -467,7 +367,7 @@ class Replay:
         the records of its step that sort after it, with the fold's bits: it
         sorts last, or neither it nor any of those but the last carries a
         detection (:meth:`Belief.apply_before_last`)."""
-        same = self._by_step[rec.step]
+        same = self.store.by_step[rec.step]
         if same[-1] is rec:
             return True
         if len(rec.detections):
@@ -477,14 +377,14 @@ class Replay:
 
     def _append(self, rec: ObsRecord) -> None:
         """A record of the last step folded that the fold may apply now
-        (:meth:`_commutes`): applied without a rollback; a checkpoint of that
-        step is re-taken."""
-        if self._by_step[rec.step][-1] is rec:
+        (:meth:`_commutes`): applied without a rollback; the checkpoints of
+        that step are taken again (lazily: once, before the belief moves on)."""
+        if self.store.by_step[rec.step][-1] is rec:
             self.belief.apply(self.model, rec)
         else:
             self.belief.apply_before_last(self.model, rec)
         self.stats["appended"] += 1
-        self._kept.retake(self._done, self.belief)
+        self._kept.retake_later(self._done)
 
     def _note_pose(self, uav: str, step: int, pose: Pose) -> None:
         if step >= self._poses.get(uav, (-1, pose))[0]:
@@ -493,39 +393,15 @@ class Replay:
     # -- checkpoints --------------------------------------------------------
     def _settle_target(self, step: int) -> int | None:
         """The step at whose end to keep the settled copy (None: keep the old one)."""
-        live = [n for o, n in self._newest.items() if o != self.id and n >= step - self.live_window]
+        live = [n for o, n in self.store.newest.items() if o != self.id and n >= step - self.live_window]
         return min([step - 1] + live) if live else None
 
     # -- compaction ----------------------------------------------------------
     def _compact(self) -> None:
-        b = self._held_by_everyone()
+        self._kept.settle_pending(self.belief)
+        b = self.book.held_by_everyone(self.store)
         s0 = None if b is None else self._kept.rebase(b)
         if s0 is None:
             return
-        cut = bisect.bisect_right(self._keys, (s0, "\U0010ffff", 1 << 62))
-        for step, origin, seq in self._keys[:cut]:
-            key = (origin, seq)
-            del self._records[key]
-            self._sent_at.pop(key, None)
-            self._tries.pop(key, None)
-            self._by_step.pop(step, None)
-        del self._keys[:cut]
-        for origin, seqs in self._seqs.items():
-            seqs[:] = [q for q in seqs if (origin, q) in self._records]
-        for has in self._peer_has.values():
-            has.intersection_update(self._records.keys())
+        self.book.forget(self.store.drop_through(s0), self.store)
         self.stats["compactions"] += 1
-
-    def _held_by_everyone(self) -> int | None:
-        """b: every record of a step <= b is held by every UAV (None: unknown)."""
-        peers = sorted(set(self.uav_ids) - {self.id})
-        if any(p not in self._peer_wm for p in peers):
-            return None  # a UAV never heard from blocks compaction
-        b: int | None = None
-        for origin in sorted(set(self._wm) | set(self.uav_ids)):
-            n = min([self._wm.get(origin, -1)] + [self._peer_wm[p].get(origin, -1) for p in peers])
-            rec = self._records.get((origin, n))
-            if n < 0 or rec is None:
-                return None  # nothing of this origin held by everyone, or at most the base
-            b = rec.step if b is None else min(b, rec.step)
-        return b

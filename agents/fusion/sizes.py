@@ -12,10 +12,8 @@ float32-exact, which the brain never makes, doubles its block).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 from swarm.config.vocab import MODES, UavMode
-from swarm.protocol.records import ObsRecord, RadioBundle
+from swarm.protocol.records import Digest, ObsRecord, RadioBundle
 
 INT_BYTES = 5
 RECORD_BYTES = 1 + 2 * INT_BYTES + 3 + 6 * 4  # 38 + origin + detections
@@ -42,13 +40,13 @@ def record_size(rec: ObsRecord) -> int:
     return RECORD_BYTES + _str_bytes(rec.origin) + DETECTION_BYTES * n
 
 
-def header_size(sender: str, mode: UavMode, digest: Sequence[tuple[str, int]], pose: bool = False) -> int:
+def header_size(sender: str, mode: UavMode, digest: Digest, pose: bool = False) -> int:
     """Estimated bytes of a bundle without its records (``pose``: it carries
     no own record of its step, so its pose travels)."""
     size = BUNDLE_BYTES + _str_bytes(sender) + (1 if mode in MODES else _str_bytes(mode)) + (POSE_BYTES if pose else 0)
     if digest:
         size += DIGEST_BYTES + _array_bytes(len(digest))
-        size += sum(DIGEST_ENTRY_BYTES + _str_bytes(o) for o, _ in digest)
+        size += sum(DIGEST_ENTRY_BYTES + _str_bytes(o) for o in digest.origins)
     return size
 
 

@@ -8,7 +8,8 @@ frame (origin at the lower-left corner).
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -61,6 +62,64 @@ class MapCells:
 
 
 @dataclass(frozen=True, eq=False)
+class Digest:
+    """What a UAV holds, as anti-entropy states it: for each origin, the
+    highest seq n such that every record 0..n of it is held (-1: seq 0 is
+    missing). ``origins`` strictly increasing; ``seqs`` (int64, read-only)
+    aligned with them, so a receiver merges a digest with one array
+    operation. Iterates as (origin, n) pairs; equal to a digest or a tuple
+    of the same pairs."""
+
+    origins: tuple[str, ...] = ()
+    seqs: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+
+    def __post_init__(self) -> None:
+        seqs = np.asarray(self.seqs, dtype=np.int64)
+        if seqs.shape != (len(self.origins),):
+            raise ValueError(f"digest: {len(self.origins)} origins but seqs of shape {seqs.shape}")
+        if any(a >= b for a, b in zip(self.origins, self.origins[1:])):
+            raise ValueError("digest: origins not strictly increasing")
+        if len(seqs) and int(seqs.min()) < -1:
+            raise ValueError("digest: a seq below -1")
+        if seqs is self.seqs and seqs.flags.writeable:
+            seqs = seqs.copy()
+        seqs.setflags(write=False)
+        object.__setattr__(self, "seqs", seqs)
+
+    @classmethod
+    def of(cls, pairs: "Iterable[tuple[str, int]] | Digest") -> "Digest":
+        if isinstance(pairs, Digest):
+            return pairs
+        items = tuple(pairs)
+        return cls(tuple(o for o, _ in items), np.array([n for _, n in items], dtype=np.int64))
+
+    def __iter__(self) -> Iterator[tuple[str, int]]:
+        return iter(zip(self.origins, self.seqs.tolist()))
+
+    def __len__(self) -> int:
+        return len(self.origins)
+
+    def __bool__(self) -> bool:
+        return bool(self.origins)
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, Digest):
+            return self.origins == other.origins and bool(np.array_equal(self.seqs, other.seqs))
+        if isinstance(other, tuple):
+            return tuple(self) == other
+        return NotImplemented
+
+    def __hash__(self) -> int:
+        return hash(tuple(self))
+
+    def __repr__(self) -> str:
+        return f"Digest({tuple(self)!r})"
+
+
+EMPTY_DIGEST = Digest()
+
+
+@dataclass(frozen=True, eq=False)
 class RadioBundle:
     """The one radio message a UAV sends each step (DESIGN.md section 2).
 
@@ -74,8 +133,12 @@ class RadioBundle:
     pose: Pose
     mode: UavMode
     records: tuple[ObsRecord, ...]
-    digest: tuple[tuple[str, int], ...] = ()
+    digest: Digest = EMPTY_DIGEST
     cells: MapCells | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.digest, Digest):  # (origin, n) pairs
+            object.__setattr__(self, "digest", Digest.of(self.digest))
 
     @property
     def own(self) -> ObsRecord | None:

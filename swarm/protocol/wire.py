@@ -36,6 +36,7 @@ from swarm.protocol.messages import (
 )
 from swarm.protocol.records import (
     Command,
+    Digest,
     Gimbal,
     MapCells,
     ObsRecord,
@@ -359,7 +360,10 @@ def _dcells(x: Any) -> MapCells:
 def _dradio(m: dict[str, Any]) -> tuple[RadioBundle, float]:
     records = tuple(_drecord(r) for r in _list(m["r"], "records"))
     pairs = (_list(x, "digest", 2) for x in _list(m.get("dg", []), "digest"))
-    digest = tuple((_str(d[0], "origin"), _int(d[1], "seq", -1)) for d in pairs)
+    try:
+        digest = Digest.of((_str(d[0], "origin"), _int(d[1], "seq", -1)) for d in pairs)
+    except ValueError as e:  # origins out of order or repeated
+        raise WireError("schema", str(e)) from None
     cells = _dcells(m["mc"]) if "mc" in m else None
     sender, step, mode = _str(m["u"], "sender"), _int(m["s"], "step"), _dmode(m["m"])
     pose = _bundle_pose(m, sender, step, records)

@@ -44,6 +44,7 @@ from swarm.drivers.runtime.common import (
     Membership,
     RuntimeFailure,
     install_stop_signals,
+    max_rss_mib,
     wait_for,
 )
 from swarm.protocol import keys, wire
@@ -265,6 +266,7 @@ class Agent:
     def _send_final(self) -> None:
         stats: dict[str, float] = {
             "radio_latency_n": float(len(self.latency_ms)), "busy_s": self.busy_s, "prepared_steps": float(self.prepared_n),
+            "max_rss_mib": max_rss_mib(),
         }
         if self.latency_ms:
             p50, p99 = np.percentile(self.latency_ms, [50, 99])

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import resource
 import signal
+import sys
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -16,6 +18,12 @@ log = logging.getLogger(__name__)
 STEP_TIMEOUT_S = 30.0  # a lockstep wait longer than this is a failure, not a slow step
 STARTUP_TIMEOUT_S = 60.0
 CONNECT_TIMEOUT_MS = int(STARTUP_TIMEOUT_S * 1000)  # a child may start before its router listens, on a loaded machine
+
+
+def max_rss_mib() -> float:
+    """This process's peak resident size so far, in MiB (Linux reports KiB, macOS bytes)."""
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / (1 << 20) if sys.platform == "darwin" else peak / 1024
 
 
 class RuntimeFailure(RuntimeError):

@@ -34,6 +34,7 @@ from swarm.drivers.runtime.common import (
     BadInput,
     Membership,
     install_stop_signals,
+    max_rss_mib,
     wait_for,
 )
 from swarm.outputs.run_folder import write_run
@@ -68,6 +69,8 @@ class WorldProcess:
         self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
         self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))
         self.runtime: dict[str, Any] = {}
+        self._rt_start: tuple[float, int] | None = None  # realtime: (loop time, step) of the first tick
+        self.tick_lateness_ms: list[float] = []
         self._progress_news: dict[str, Any] = {}
         self._progress_at = -math.inf
 
@@ -181,9 +184,18 @@ class WorldProcess:
         await wait_for(self.notify, ready, STEP_TIMEOUT_S, what)
 
     async def _realtime_step(self) -> None:
+        """One tick of realtime mode. Tick n (from the first) is due at
+        start + n * dt on the event loop's clock, so a slow tick does not
+        push the ones after it; ``tick_lateness_ms`` keeps how late each
+        began (0 when on time)."""
         k = self.side.step
         loop = asyncio.get_running_loop()
-        tick_end = loop.time() + self.sc.mission.dt_s
+        now = loop.time()
+        if self._rt_start is None:
+            self._rt_start = (now, k)
+        due = self._rt_start[0] + (k - self._rt_start[1]) * self.sc.mission.dt_s
+        self.tick_lateness_ms.append(max(0.0, now - due) * 1e3)
+        tick_end = due + self.sc.mission.dt_s
         obs = self._publish_obs()
         while (left := tick_end - loop.time()) > 0 and not self.stop.is_set():
             self.notify.clear()
@@ -263,6 +275,9 @@ class WorldProcess:
         summary["runtime"] = {
             **self.runtime,
             **_latency(self.finals),
+            **_lateness(self.tick_lateness_ms),
+            "agent_max_rss_mib": {u: f.stats.get("max_rss_mib") for u, f in sorted(self.finals.items())},
+            "world_max_rss_mib": max_rss_mib(),
             "agent_busy_s": {u: f.stats.get("busy_s") for u, f in sorted(self.finals.items())},
             "agent_prepared_steps": {u: f.stats.get("prepared_steps") for u, f in sorted(self.finals.items())},
         }
@@ -278,6 +293,15 @@ class WorldProcess:
                 spec = self.side.world.specs[uid]
                 out[uid] = footprint_polygon(body.camera(), math.radians(spec.camera.fov_deg), spec.camera.range_m)
         return out
+
+
+def _lateness(late_ms: list[float]) -> dict[str, float | None]:
+    """Realtime mode: how late the world's ticks began (p50, p99, max)."""
+    if not late_ms:
+        return {}
+    a = np.asarray(late_ms)
+    return {"tick_lateness_p50_ms": float(np.percentile(a, 50)), "tick_lateness_p99_ms": float(np.percentile(a, 99)),
+            "tick_lateness_max_ms": float(a.max()), "ticks": len(a)}
 
 
 def _latency(finals: dict[str, FinalMessage]) -> dict[str, float | None]:

@@ -1,0 +1,119 @@
+"""``replay``'s record store: the records a UAV holds, and what its digest says.
+
+A grow-only set of :class:`ObsRecord`, keyed on (origin, seq), indexed by
+step (each step's records sorted by (origin, seq), the fold's order) and by
+origin (seqs sorted). Per origin it keeps the watermark, the highest seq n
+such that every record 0..n was held (-1 if seq 0 never was), and the seqs
+held above it, so a record is recognised as a duplicate even after
+compaction dropped it. :meth:`digest` states the watermarks; the array
+behind it is updated in place as records arrive, so a digest costs a copy
+of one array, not a pass over the origins.
+
+Pure: no I/O, no clock, no random state.
+"""
+
+from __future__ import annotations
+
+import bisect
+
+import numpy as np
+
+from swarm.protocol.records import Digest, ObsRecord
+
+Key = tuple[str, int]  # (origin, seq)
+
+
+def order(rec: ObsRecord) -> Key:
+    return (rec.origin, rec.seq)
+
+
+class RecordStore:
+    def __init__(self) -> None:
+        self.records: dict[Key, ObsRecord] = {}
+        self.by_step: dict[int, list[ObsRecord]] = {}  # each list sorted by (origin, seq)
+        self.keys: list[tuple[int, str, int]] = []  # (step, origin, seq) of every record stored, sorted
+        self.seqs: dict[str, list[int]] = {}  # origin -> seqs stored, sorted
+        self.wm: dict[str, int] = {}  # origin -> highest contiguous seq held
+        self.above: dict[str, set[int]] = {}  # origin -> seqs held above wm + 1
+        self.newest: dict[str, int] = {}  # origin -> newest step held
+        self._origins: tuple[str, ...] = ()  # sorted: the digest's origins
+        self._wm_arr = np.zeros(0, np.int64)  # the watermarks, aligned with _origins
+        self._at: dict[str, int] = {}  # origin -> its place in _origins
+
+    def holds(self, rec: ObsRecord) -> bool:
+        """Whether ``rec`` was ever held (compacted away included)."""
+        wm = self.wm.get(rec.origin, -1)
+        return rec.seq <= wm or rec.seq in self.above.get(rec.origin, ())
+
+    def put(self, rec: ObsRecord) -> None:
+        """Store ``rec``, which :meth:`holds` says is new."""
+        origin = rec.origin
+        if origin not in self._at:
+            self._new_origin(origin)
+        wm = self.wm[origin]
+        above = self.above[origin]
+        if rec.seq == wm + 1:
+            wm += 1
+            while wm + 1 in above:
+                above.remove(wm + 1)
+                wm += 1
+            self.wm[origin] = wm
+            self._wm_arr[self._at[origin]] = wm
+        else:
+            above.add(rec.seq)
+        self.newest[origin] = max(self.newest.get(origin, rec.step), rec.step)
+        self.records[(origin, rec.seq)] = rec
+        same = self.by_step.get(rec.step)
+        if same is None:
+            self.by_step[rec.step] = [rec]
+        elif (same[-1].origin, same[-1].seq) < (origin, rec.seq):
+            same.append(rec)  # the usual case: arrivals in the fold's order
+        else:
+            bisect.insort(same, rec, key=order)
+        entry = (rec.step, origin, rec.seq)
+        if not self.keys or self.keys[-1] < entry:
+            self.keys.append(entry)
+        else:
+            bisect.insort(self.keys, entry)
+        seqs = self.seqs.setdefault(origin, [])
+        if not seqs or seqs[-1] < rec.seq:
+            seqs.append(rec.seq)
+        else:
+            bisect.insort(seqs, rec.seq)
+
+    def _new_origin(self, origin: str) -> None:
+        self.wm[origin] = -1
+        self.above[origin] = set()
+        self._origins = tuple(sorted((*self._origins, origin)))
+        self._at = {o: i for i, o in enumerate(self._origins)}
+        self._wm_arr = np.array([self.wm[o] for o in self._origins], dtype=np.int64)
+
+    def digest(self) -> Digest:
+        """Sorted (origin, highest contiguous seq held) of every origin held."""
+        return Digest(self._origins, self._wm_arr.copy())
+
+    def holdings(self) -> frozenset[Key]:
+        """(origin, seq) of every record held, those compacted away included."""
+        held = {(o, s) for o, n in self.wm.items() for s in range(n + 1)}
+        held |= {(o, s) for o, seqs in self.above.items() for s in seqs}
+        return frozenset(held)
+
+    def newest_before(self, origin: str, step: int) -> ObsRecord | None:
+        """The newest record of ``origin`` stored of a step < ``step``."""
+        for seq in reversed(self.seqs[origin]):  # seqs in step order (see compaction)
+            rec = self.records[(origin, seq)]
+            if rec.step < step:
+                return rec
+        return None
+
+    def drop_through(self, s0: int) -> list[Key]:
+        """Drop every record of a step <= ``s0``; their keys."""
+        cut = bisect.bisect_right(self.keys, (s0, "\U0010ffff", 1 << 62))
+        dropped = [(origin, seq) for _step, origin, seq in self.keys[:cut]]
+        for step, origin, seq in self.keys[:cut]:
+            del self.records[(origin, seq)]
+            self.by_step.pop(step, None)
+        del self.keys[:cut]
+        for origin, seqs in self.seqs.items():
+            seqs[:] = [q for q in seqs if (origin, q) in self.records]
+        return dropped
