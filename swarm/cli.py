@@ -61,6 +61,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--runner", choices=RUNNERS, default="zenoh")
     run.add_argument("--mode", choices=TIME_MODES, default="lockstep")
     run.add_argument("--zenoh-config", help="a Zenoh json5 config file for the world and agents")
+    run.add_argument("--agents-per-process", type=_positive_int, default=1, metavar="K",
+                     help="zenoh runner: host K agents in each process (1: each UAV its own process, as on a real UAV)")
     run.add_argument("--out", help="run folder (default: runs/<time>-<name>-s<seed>)")
     sweep = sub.add_parser("sweep", help="run a parameter sweep and write its tables and plots")
     sweep.add_argument("sweep", help="the sweep file (TOML)")
@@ -91,8 +93,16 @@ def _parser() -> argparse.ArgumentParser:
     agent = sub.add_parser("agent", help="run one UAV agent process")
     _add_scenario_args(agent, required=True)
     _add_zenoh_args(agent)
-    agent.add_argument("--id", required=True, help="the UAV's id in the scenario")
+    agent.add_argument("--id", required=True, action="append",
+                       help="the UAV's id in the scenario; given again, each more UAV hosted in this process")
     return p
+
+
+def _positive_int(text: str) -> int:
+    n = int(text)
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text}")
+    return n
 
 
 def _load(args: argparse.Namespace) -> Scenario:
@@ -114,7 +124,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         from swarm.drivers.runtime.run import run_zenoh
 
-        zenoh_summary = asyncio.run(run_zenoh(sc, out, args.mode, args.zenoh_config))
+        zenoh_summary = asyncio.run(run_zenoh(sc, out, args.mode, args.zenoh_config, args.agents_per_process))
         if zenoh_summary is None:
             return EXIT_FAILED
         summary = zenoh_summary

@@ -16,3 +16,24 @@ def test_scale_figures_hang_together() -> None:
         assert got["scale_inproc_realtime_factor"][n] == pytest.approx(300.0 / ms)  # dt 0.3 s
     cpu = got["scale_cpu_per_agent_step_ms"]
     assert got["scale_cpu_per_agent_step_4_vs_2"] == pytest.approx(cpu["4"] / cpu["2"])
+
+
+def test_zenoh_scale_figures_come_from_real_runs() -> None:
+    """Two small fleets as processes over Zenoh: each lockstep run's speed
+    and start-up, the agents' memory, and a realtime run that keeps most of
+    its ticks (bounds generous: this machine is shared)."""
+    from swarm.bench.scale_zenoh import zenoh_scale_figures
+
+    got = zenoh_scale_figures(sizes=(2, 3), lockstep_s=3.0, realtime_s=3.0, hosted=2)
+    assert set(got["scale_zenoh_lockstep_realtime_factor"]) == set(got["scale_zenoh_startup_s"]) == {"2", "3"}
+    for n in ("2", "3"):
+        assert got["scale_zenoh_lockstep_realtime_factor"][n] > 0.0 and 0.0 < got["scale_zenoh_startup_s"][n] < 60.0
+    assert got["scale_zenoh_lockstep_realtime_factor_hosted"] > 0.0 and 0.0 < got["scale_zenoh_startup_s_hosted"] < 60.0
+    agent, total = got["scale_zenoh_agent_max_rss_mib"], got["scale_zenoh_total_max_rss_mib"]
+    assert 20.0 < agent < 2000.0  # an interpreter with numpy and zenoh
+    assert total > 3 * agent * 0.8  # 3 agent processes and the world
+    hosted, hosted_total = got["scale_zenoh_agent_max_rss_mib_hosted"], got["scale_zenoh_total_max_rss_mib_hosted"]
+    assert 20.0 < hosted and hosted_total < total  # 2 processes (2 + 1 agents) and the world: less than 4
+    assert got["scale_realtime_ticks_due"] == 10 and 8 <= got["scale_realtime_ticks"] <= 10
+    assert 0.0 <= got["scale_realtime_tick_lateness_p99_ms"] < 3000.0
+    assert 0.0 < got["scale_realtime_radio_latency_p50_ms"] <= got["scale_realtime_radio_latency_p99_ms"]

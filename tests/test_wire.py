@@ -513,3 +513,29 @@ def test_a_report_carries_its_map_on_metric_steps() -> None:
     got = wire.decode("cmd", wire.encode_cmd(CmdMessage(Command("uav-1", 10, 0.0, 0.0, 0.0), report)))
     assert got.report.radio_bytes == 412 and got.report.radio_kinds == (100, 200, 30, 0) and got.report.q is not None
     assert got.report.q.tobytes() == q.tobytes()
+
+
+@pytest.mark.parametrize(
+    ("dg", "detail"),
+    [
+        ([["uav-2", 3], ["uav-1", 4]], "not strictly increasing"),
+        ([["uav-1", 3], ["uav-1", 4]], "not strictly increasing"),
+        ([["uav-1", 3.0]], "seq"),
+        ([["uav-1", True]], "seq"),
+        ([["uav-1", -2]], "seq"),
+        ([["uav-1", 1 << 63]], "seq"),
+        ([["", 3]], "origin"),
+        ([[7, 3]], "origin"),
+        ([["uav-1", 3, 4]], "list of 2"),
+        (["uav-1"], "list of 2"),
+    ],
+)
+def test_a_digest_that_makes_no_sense_is_bad_input(dg: list, detail: str) -> None:
+    """Origins out of order or repeated, a seq that is no integer >= -1 (or
+    past int64), an origin that is no short string: a schema error naming it."""
+    b = RadioBundle("uav-1", 9, Pose(1.0, 2.0, 150.0, 0.5), "global_search", (), (("uav-1", 9),))
+    body = msgpack.unpackb(wire.encode_radio(b))
+    body["dg"] = dg
+    with pytest.raises(wire.WireError) as e:
+        wire.decode("radio", msgpack.packb(body, use_bin_type=True))
+    assert e.value.cause == "schema" and detail in e.value.detail

@@ -43,7 +43,9 @@ noisy. Keys (later work adds its own):
   (``swarm.bench.sweep``);
 - ``search_time_chapter_mean_s``, ``time_to_find_all_mean_s`` (per search
   strategy) and their companions: search quality on a fixed 20-case subset
-  of the search benchmark (``swarm.bench.search``).
+  of the search benchmark (``swarm.bench.search``);
+- ``scale_*``: the cost of the swarm's size, in process (``swarm.bench.scale``)
+  and over Zenoh, lockstep and realtime, with memory (``swarm.bench.scale_zenoh``).
 """
 
 from __future__ import annotations
@@ -57,6 +59,7 @@ import numpy as np
 
 from swarm.bench import transcription
 from swarm.bench.scale import scale_figures
+from swarm.bench.scale_zenoh import zenoh_scale_figures
 from swarm.bench.search import search_quality
 from swarm.bench.sweep import sweep_throughput
 from swarm.config import loader as scn
@@ -248,4 +251,8 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
     out.update(sweep_throughput(quick))
     out.update(search_quality())
     out.update(scale_figures(steps=10 if quick else 100))
+    if quick:
+        out.update(zenoh_scale_figures(sizes=(2, 4), lockstep_s=3.0, realtime_s=3.0, hosted=2))
+    else:
+        out.update(zenoh_scale_figures())
     return {k: (round(v, 9) if isinstance(v, float) else v) for k, v in out.items()}

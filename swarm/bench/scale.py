@@ -12,9 +12,8 @@ the default mission otherwise) runs ``STEPS`` steps in process, for n in
   and ``scale_cpu_per_agent_step_64_vs_4`` its ratio between the largest
   and the smallest size.
 
-The Zenoh lockstep at these sizes, start-up, and the realtime mode's
-latencies at 64 are not measured here yet (issue: 64 UAV processes at real
-time).
+The same fleets as processes over Zenoh, start-up, memory and the realtime
+mode's latencies are :mod:`swarm.bench.scale_zenoh`.
 """
 
 from __future__ import annotations

@@ -123,9 +123,10 @@ def result_paragraph(summary: Mapping[str, Any]) -> str:
     parts.append(f"At the end: {_final_modes(summary['agents'])}.")
     wall = summary["wall_time_s"]
     factor = summary["sim_time_s"] / wall if wall > 0 else float("inf")
+    speed = f"{factor:.0f}" if factor >= 10 else f"{factor:.2g}"  # 0.48x, not 0x
     parts.append(
         f"{summary['steps']} steps, {summary['sim_time_s']:.1f} s simulated in {wall:.2f} s of wall time "
-        f"({factor:.0f}x real time, runner {summary['runner']})."
+        f"({speed}x real time, runner {summary['runner']})."
     )
     if summary.get("interrupted"):
         parts.append("INTERRUPTED: the run stopped early.")

@@ -357,13 +357,29 @@ def _dcells(x: Any) -> MapCells:
     return MapCells(shape, index, values, _int(x.get("d", -1), "cells degree", -1))
 
 
-def _dradio(m: dict[str, Any]) -> tuple[RadioBundle, float]:
-    records = tuple(_drecord(r) for r in _list(m["r"], "records"))
-    pairs = (_list(x, "digest", 2) for x in _list(m.get("dg", []), "digest"))
+def _ddigest(x: Any) -> Digest:
+    """[[origin, seq], ...], origins strictly increasing: checked a column at
+    a time, since a swarm's digest has an entry per UAV and every agent
+    decodes every peer's."""
+    pairs = _list(x, "digest")
+    if not pairs:
+        return Digest()
+    if not all(isinstance(d, list) and len(d) == 2 for d in pairs):
+        raise WireError("schema", "digest: expected a list of 2")
+    origins, seqs = zip(*pairs)
+    if not all(type(o) is str and 0 < len(o) <= 128 for o in origins):
+        raise WireError("schema", "origin: expected a short string")
+    if not all(type(n) is int and -1 <= n < 1 << 63 for n in seqs):
+        raise WireError("schema", "seq: expected an integer >= -1")
     try:
-        digest = Digest.of((_str(d[0], "origin"), _int(d[1], "seq", -1)) for d in pairs)
+        return Digest(origins, np.array(seqs, dtype=np.int64))
     except ValueError as e:  # origins out of order or repeated
         raise WireError("schema", str(e)) from None
+
+
+def _dradio(m: dict[str, Any]) -> tuple[RadioBundle, float]:
+    records = tuple(_drecord(r) for r in _list(m["r"], "records"))
+    digest = _ddigest(m.get("dg", []))
     cells = _dcells(m["mc"]) if "mc" in m else None
     sender, step, mode = _str(m["u"], "sender"), _int(m["s"], "step"), _dmode(m["m"])
     pose = _bundle_pose(m, sender, step, records)

@@ -28,12 +28,14 @@ import asyncio
 import contextlib
 import logging
 import time
+from collections.abc import Sequence
 
 import numpy as np
 
+from agents.belief import BeliefModel
 from agents.brain import AgentBrain
 from netem.profiles import netem_config
-from swarm.bus.base import Bus, Overflow, Token
+from swarm.bus.base import Bus, Overflow, Sample, Subscription, Token
 from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
 from swarm.drivers.radio import NetemRadio, counters_to_wire
@@ -43,6 +45,7 @@ from swarm.drivers.runtime.common import (
     BadInput,
     Membership,
     RuntimeFailure,
+    SharedDecodes,
     install_stop_signals,
     max_rss_mib,
     wait_for,
@@ -58,15 +61,70 @@ GREET_EVERY_S = 0.05
 POSE_MEMORY = 10_000  # steps of own positions kept for late bundles
 
 
+class _FanOut(asyncio.Event):
+    """A subscription's notify that wakes every hosted agent."""
+
+    def __init__(self, events: list[asyncio.Event]) -> None:
+        super().__init__()
+        self.events = events
+
+    def set(self) -> None:
+        for e in self.events:
+            e.set()
+
+
+class RadioHub:
+    """The radio of the agents hosted in one process: one subscription per
+    UAV's radio key for them all (not one per agent and peer: Zenoh hands
+    the process each bundle once), each sample handed to every hosted agent
+    but its sender, which decodes it through the process's
+    :class:`SharedDecodes` (once for them all) and counts bad input as if alone."""
+
+    def __init__(self, bus: Bus, run_id: str, uav_ids: Sequence[str]) -> None:
+        self.events: list[asyncio.Event] = []
+        self.feeds: dict[str, _Feed] = {}
+        fan = _FanOut(self.events)
+        self.subs = [(u, bus.subscribe(keys.radio(run_id, u), 1 << 16, Overflow.DROP_NEWEST, fan)) for u in uav_ids]
+
+    def join(self, uav_id: str, notify: asyncio.Event) -> _Feed:
+        self.events.append(notify)
+        feed = self.feeds[uav_id] = _Feed(self)
+        return feed
+
+    def pump(self) -> None:
+        for sender, sub in self.subs:
+            items = sub.drain()
+            if items:
+                for uav_id, feed in self.feeds.items():
+                    if uav_id != sender:
+                        feed.items += items
+
+
+class _Feed:
+    """One hosted agent's share of the hub: drained like a subscription."""
+
+    def __init__(self, hub: RadioHub) -> None:
+        self.hub = hub
+        self.items: list[Sample] = []
+
+    def drain(self) -> list[Sample]:
+        self.hub.pump()
+        items, self.items = self.items, []
+        return items
+
+
 class Agent:
-    def __init__(self, sc: Scenario, uav_id: str, run_id: str, bus: Bus, mode: TimeMode, watch_launcher: bool) -> None:
+    def __init__(
+        self, sc: Scenario, uav_id: str, run_id: str, bus: Bus, mode: TimeMode, watch_launcher: bool,
+        model: BeliefModel | None = None, shared: SharedDecodes | None = None, hub: RadioHub | None = None,
+    ) -> None:
         self.sc, self.id, self.run, self.bus, self.mode = sc, uav_id, run_id, bus, mode
         self.watch_launcher = watch_launcher
-        self.brain = AgentBrain(sc, uav_id)
+        self.brain = AgentBrain(sc, uav_id, model)
         self.radio = NetemRadio(netem_config(sc), sc.mission.dt_s)
         self.poses: dict[int, tuple[float, float]] = {}  # own position per step: netem's range test
         self.unfiled: list[tuple[RadioBundle, float]] = []  # bundles heard before own pose of their step
-        self.bad = BadInput()
+        self.bad = BadInput(shared=shared)
         self.notify = asyncio.Event()
         self.stop = asyncio.Event()
         self.held: dict[str, int] = {}  # peer -> newest step of its bundles received
@@ -82,7 +140,7 @@ class Agent:
         n = self.notify
         self.obs_sub = bus.subscribe(keys.obs(run_id, uav_id), 64, Overflow.DROP_NEWEST, n)
         # one subscription per peer: an agent does not hear (and decode) its own bundles
-        self.radio_subs = [
+        self.radio_subs: list[Subscription] | list[_Feed] = [hub.join(uav_id, n)] if hub is not None else [
             bus.subscribe(keys.radio(run_id, u.id), 1 << 16, Overflow.DROP_NEWEST, n) for u in sc.uavs if u.id != uav_id
         ]
         self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
@@ -277,16 +335,41 @@ class Agent:
         self.bus.put(keys.final(self.run, self.id), wire.encode_final(msg))
 
 
-async def run_agent(sc: Scenario, uav_id: str, run_id: str, bus: Bus, mode: TimeMode, watch_launcher: bool) -> int:
-    """Serve one agent until the run stops; 0 on a clean stop."""
-    agent = Agent(sc, uav_id, run_id, bus, mode, watch_launcher)
-    install_stop_signals(agent.stop)
+async def run_agents(
+    sc: Scenario, uav_ids: Sequence[str], run_id: str, bus: Bus, mode: TimeMode, watch_launcher: bool
+) -> int:
+    """Serve one agent, or several hosted in this process (each its own
+    asyncio task, brain, netem, liveliness token, keys and subscriptions, as
+    if alone; they share the bus, the belief model's memos and the decoding
+    of radio payloads, none of which reaches a bit of the results), until
+    the run stops; 0 when every one stopped cleanly."""
+    hosted = len(uav_ids) > 1
+    model = BeliefModel.from_scenario(sc) if hosted else None
+    shared = SharedDecodes() if hosted else None
+    hub = RadioHub(bus, run_id, [u.id for u in sc.uavs]) if hosted else None
+    agents = [Agent(sc, u, run_id, bus, mode, watch_launcher, model, shared, hub) for u in uav_ids]
+    stop = asyncio.Event()
+    install_stop_signals(stop)
+    relay = asyncio.create_task(_relay_stop(stop, [a.stop for a in agents]))
+    try:
+        codes = await asyncio.gather(*(_serve(a) for a in agents))
+    finally:
+        relay.cancel()
+        await asyncio.sleep(0.05)  # let the final messages leave before the session closes
+    return max(codes)
+
+
+async def _relay_stop(stop: asyncio.Event, stops: list[asyncio.Event]) -> None:
+    await stop.wait()
+    for s in stops:
+        s.set()
+
+
+async def _serve(agent: Agent) -> int:
     try:
         await agent.serve()
     except RuntimeFailure as e:
-        log.error("%s: %s", uav_id, e)
+        log.error("%s: %s", agent.id, e)
         return 1
-    finally:
-        await asyncio.sleep(0.05)  # let the final message leave before the session closes
-    log.info("%s stopped after step %d", uav_id, agent.step)
+    log.info("%s stopped after step %d", agent.id, agent.step)
     return 0

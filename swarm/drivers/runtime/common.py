@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from swarm.bus.base import Sample, Subscription
+from swarm.core.memo import keep
 from swarm.protocol import keys, wire
 
 log = logging.getLogger(__name__)
@@ -30,6 +31,30 @@ class RuntimeFailure(RuntimeError):
     """The run cannot go on (a peer never came, a wait ran past its deadline)."""
 
 
+class SharedDecodes:
+    """The radio payloads decoded lately in this process, with what they
+    decoded to (or the error): agents hosted together hear each peer's
+    bundle once each, and decode it once between them. Decoding is a pure
+    function of the bytes, and what it gives is never mutated."""
+
+    LIMIT = 4096  # payloads kept: more than a step's bundles of a big swarm
+
+    def __init__(self) -> None:
+        self._seen: dict[bytes, Any] = {}
+
+    def decode(self, payload: bytes) -> Any:
+        got = self._seen.get(payload)
+        if got is None:
+            try:
+                got = wire.decode("radio", payload)
+            except wire.WireError as e:
+                got = e
+            keep(self._seen, payload, got, self.LIMIT)
+        if isinstance(got, wire.WireError):
+            raise got
+        return got
+
+
 @dataclass
 class BadInput:
     """Counts the messages dropped at the inbound boundary, per key kind and cause;
@@ -43,11 +68,16 @@ class BadInput:
             log.warning("dropped a bad %s message (%s): %s; further ones are only counted", kind, cause, detail)
         self.counts[name] = self.counts.get(name, 0) + 1
 
+    shared: SharedDecodes | None = None  # agents hosted in one process decode each radio payload once
+
     def decode(self, kind: wire.Kind, sample: Sample, claimed: Callable[[Any], str] | None = None) -> Any | None:
         """The decoded message, or None (counted) if it is bad or if the name it
         claims is not the one its key ends with."""
         try:
-            msg = wire.decode(kind, sample.payload)
+            if kind == "radio" and self.shared is not None:
+                msg = self.shared.decode(sample.payload)
+            else:
+                msg = wire.decode(kind, sample.payload)
         except wire.WireError as e:
             self.drop(kind, e.cause, e.detail)
             return None

@@ -31,6 +31,7 @@ from typing import Any, AsyncIterator, Callable
 from swarm.bus.base import Overflow
 from swarm.bus.zenoh_bus import ZenohBus, make_config
 from swarm.config import loader as scn
+from swarm.config.ids import natural_sorted
 from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
 from swarm.drivers.runtime.common import CONNECT_TIMEOUT_MS, BadInput
@@ -205,13 +206,24 @@ def _child_args(kind: str, scenario_path: Path, run_id: str, mode: TimeMode, zen
     return args
 
 
+def agent_hosts(uav_ids: list[str], per_process: int) -> dict[str, list[str]]:
+    """Process name -> the UAVs it hosts: each UAV its own process, named by
+    it (``per_process`` 1), or runs of ``per_process`` UAVs in natural order,
+    named ``agents-<first>..<last>``."""
+    if per_process == 1:
+        return {u: [u] for u in uav_ids}
+    runs = [uav_ids[i : i + per_process] for i in range(0, len(uav_ids), per_process)]
+    return {(f"agents-{r[0]}..{r[-1]}" if len(r) > 1 else r[0]): r for r in runs}
+
+
 @contextlib.asynccontextmanager
 async def open_swarm(
-    sc: Scenario, out: Path, mode: TimeMode = "lockstep", zenoh_config: str | None = None
+    sc: Scenario, out: Path, mode: TimeMode = "lockstep", zenoh_config: str | None = None, agents_per_process: int = 1
 ) -> AsyncIterator[LiveSwarm]:
     """Start a swarm; the world process is the run's Zenoh router (one hop
     fewer on the lockstep's critical path than a separate router), the agents
-    and the launcher connect to it as clients."""
+    and the launcher connect to it as clients, ``agents_per_process`` agents
+    in each agent process (:func:`agent_hosts`)."""
     t0 = time.time()
     out.mkdir(parents=True, exist_ok=True)  # noqa: ASYNC240 (once, before anything runs)
     scenario_path = out / "scenario.toml"
@@ -223,9 +235,10 @@ async def open_swarm(
     try:
         base = _child_args("world", scenario_path, run_id, mode, zenoh_config)
         procs["world"] = await spawn(out, "world", base + ["--listen", endpoint, "--out", str(out), "--t0", repr(t0)])
-        for u in sorted(x.id for x in sc.uavs):
-            args = _child_args("agent", scenario_path, run_id, mode, zenoh_config) + ["--connect", endpoint, "--id", u]
-            procs[u] = await spawn(out, u, args)
+        for name, hosted in agent_hosts(natural_sorted(x.id for x in sc.uavs), agents_per_process).items():
+            ids = [a for u in hosted for a in ("--id", u)]
+            procs[name] = await spawn(out, name, _child_args("agent", scenario_path, run_id, mode, zenoh_config)
+                                      + ["--connect", endpoint, *ids])
         conf = make_config("client", connect=[endpoint], connect_timeout_ms=CONNECT_TIMEOUT_MS)
         live = LiveSwarm(sc, out, run_id, endpoint, await ZenohBus.open_async(conf), procs)
         token = live.bus.declare_token(keys.alive(run_id, "launcher"))

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import cProfile
 import logging
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -44,13 +46,15 @@ class ProgressLine:
             sys.stderr.write("\n")
 
 
-async def run_zenoh(sc: Scenario, out: Path, mode: TimeMode, zenoh_config: str | None) -> dict[str, Any] | None:
+async def run_zenoh(
+    sc: Scenario, out: Path, mode: TimeMode, zenoh_config: str | None, agents_per_process: int = 1
+) -> dict[str, Any] | None:
     """Run a swarm of processes; the summary, or None if a process failed."""
     stop = asyncio.Event()
     install_stop_signals(stop)
     line = ProgressLine(sc.mission.steps)
     try:
-        async with open_swarm(sc, out, mode, zenoh_config) as live:
+        async with open_swarm(sc, out, mode, zenoh_config, agents_per_process) as live:
             finished = asyncio.create_task(live.wait_finished(float("inf"), line))
             stopped = asyncio.create_task(stop.wait())
             await asyncio.wait({finished, stopped}, return_when=asyncio.FIRST_COMPLETED)
@@ -72,9 +76,27 @@ async def run_zenoh(sc: Scenario, out: Path, mode: TimeMode, zenoh_config: str |
         return None
 
 
+PROFILE_ENV = "SWARM_PROFILE_DIR"  # set to a folder: each world and agent process writes <name>.prof there
+
+
 async def serve_child(kind: str, args: argparse.Namespace, sc: Scenario) -> int:
-    """The world or one agent, connected to a router."""
-    from swarm.drivers.runtime.agent_proc import run_agent
+    """The world or one agent, connected to a router; under cProfile if
+    ``SWARM_PROFILE_DIR`` names a folder (read with ``python -m pstats``)."""
+    folder = os.environ.get(PROFILE_ENV)
+    if not folder:
+        return await _serve_child(kind, args, sc)
+    profiler = cProfile.Profile()
+    profiler.enable()
+    try:
+        return await _serve_child(kind, args, sc)
+    finally:
+        profiler.disable()
+        Path(folder).mkdir(parents=True, exist_ok=True)  # noqa: ASYNC240 (once, at the end)
+        profiler.dump_stats(str(Path(folder) / f"{args.id[0] if kind == 'agent' else kind}.prof"))
+
+
+async def _serve_child(kind: str, args: argparse.Namespace, sc: Scenario) -> int:
+    from swarm.drivers.runtime.agent_proc import run_agents
     from swarm.drivers.runtime.world_proc import run_world
 
     connect = [args.connect] if args.connect else []
@@ -86,10 +108,11 @@ async def serve_child(kind: str, args: argparse.Namespace, sc: Scenario) -> int:
         if kind == "world":
             out = Path(args.out) if args.out else default_run_dir(sc)
             return await run_world(sc, args.run_id, bus, args.mode, out, args.t0, args.watch_launcher)
-        if args.id not in {u.id for u in sc.uavs}:
-            log.error("no UAV %r in the scenario", args.id)
+        unknown = sorted(set(args.id) - {u.id for u in sc.uavs})
+        if unknown or len(set(args.id)) != len(args.id):
+            log.error("no UAV %s in the scenario" if unknown else "a UAV named twice: %s", unknown or args.id)
             return 2
-        return await run_agent(sc, args.id, args.run_id, bus, args.mode, args.watch_launcher)
+        return await run_agents(sc, args.id, args.run_id, bus, args.mode, args.watch_launcher)
     finally:
         await bus.aclose()
 
