@@ -204,8 +204,8 @@ class AgentBrain:
         peers = self._peers()
         searching = [(uid, p) for uid, k, p in peers if step - k <= timeout
                      and self.peer_modes.get(uid, (k, "global_search"))[1] != "target_tracking"]
-        return Peers([p.xy for _, _, p in peers], [p.xy for _, p in searching], frozenset(u for u, _ in searching),
-                     tuple(searching))
+        positions = np.array([(p.x_m, p.y_m) for _, _, p in peers], dtype=float).reshape(-1, 2)
+        return Peers(positions, [p.xy for _, p in searching], frozenset(u for u, _ in searching), tuple(searching))
 
     def _track(self, step: int, pose: Pose, members: list[Track]) -> Command:
         if len(members) == 1:  # the mean of one row is the row, bit for bit

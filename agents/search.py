@@ -43,7 +43,7 @@ from swarm.protocol.records import Pose
 class Peers:
     """What a UAV knows of the others: newest positions, and which of them search."""
 
-    positions: list[np.ndarray]  # every peer's newest known position
+    positions: np.ndarray  # (n, 2): every peer's newest known position
     searching: list[np.ndarray]  # those last heard searching (not tracking), recently
     searching_ids: frozenset[str] = frozenset()  # their ids
     searching_poses: tuple[tuple[str, Pose], ...] = ()  # (id, newest pose) of each, ids sorted

@@ -23,6 +23,8 @@ CASES: dict[str, list[str]] = {
     "contested": ["network.profile=contested", "seed=3"],
     "range-burst": ["network.range_m=800", "network.burst_enter=0.1", "network.burst_leave=0.3",
                     "fusion.strategy=consensus", "fusion.consensus_cells=full", "seed=7"],
+    "fleet-32": ["fleet.count=32", 'fleet.layout="line"', "network.loss=0.3", "network.range_m=600",
+                 "mission.duration_s=60"],
 }
 WALL = {"wall_time_s", "runtime"}
 

@@ -112,14 +112,19 @@ def goal_vector(
     return unit(np.add.reduce(world[pick], axis=0) / n - position), pick
 
 
-def repulsion_vector(position: Vec, others: Sequence[Vec], comfort_m: float) -> Vec:
-    """``v_UAV``: away from the UAVs closer than ``comfort_m``, nearer ones weigh more."""
+def repulsion_vector(position: Vec, others: Sequence[Vec] | np.ndarray, comfort_m: float) -> Vec:
+    """``v_UAV``: away from the UAVs closer than ``comfort_m``, nearer ones weigh more.
+
+    The distances to every other UAV at once; the near ones (a few, in a
+    swarm of any size) then summed one by one in the order given, so the
+    sum's bits do not depend on how many are far."""
     total = np.zeros(2)
-    for other in others:
-        away = position - other
-        d = float(np.hypot(away[0], away[1]))
-        if d < comfort_m:
-            direction = unit(away) if d > 1e-9 else np.array([1.0, 0.0])
+    if len(others):
+        away_all = position - np.asarray(others, dtype=float).reshape(-1, 2)
+        d_all = np.hypot(away_all[:, 0], away_all[:, 1])
+        for i in np.flatnonzero(d_all < comfort_m).tolist():
+            d = float(d_all[i])
+            direction = unit(away_all[i]) if d > 1e-9 else np.array([1.0, 0.0])
             total += direction * (1.0 - d / comfort_m)
     return unit(total)
 

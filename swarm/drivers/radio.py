@@ -33,7 +33,7 @@ class NetemRadio:
     def __init__(self, config: NetemConfig, dt_s: float) -> None:
         self.model = LinkModel(config)
         self.dt_s = dt_s
-        self._due: dict[tuple[int, str], list[RadioBundle]] = defaultdict(list)
+        self._due: dict[str, dict[int, list[RadioBundle]]] = defaultdict(dict)  # receiver -> step due -> bundles
         self._due_wall: list[tuple[float, str, RadioBundle]] = []
 
     def send(
@@ -58,7 +58,7 @@ class NetemRadio:
             latencies = [d.latency_s, d.duplicate_latency_s][: d.copies] if d.delivered else []
             for latency_s in latencies:
                 if sent_wall_s is None:
-                    self._due[(step + steps_for(latency_s, self.dt_s), r)].append(bundle)
+                    self._due[r].setdefault(step + steps_for(latency_s, self.dt_s), []).append(bundle)
                 else:
                     self._due_wall.append((sent_wall_s + latency_s, r, bundle))
         return size
@@ -66,8 +66,8 @@ class NetemRadio:
     def deliver(self, step: int, receiver: str, now_wall_s: float | None = None) -> list[RadioBundle]:
         """Everything due to ``receiver`` at ``step`` (or by ``now_wall_s``), not
         yet delivered, in canonical order."""
-        due = [k for k in self._due if k[1] == receiver and k[0] <= step]
-        got = [b for k in sorted(due) for b in self._due.pop(k)]
+        mine = self._due.get(receiver, {})
+        got = [b for k in sorted(k for k in mine if k <= step) for b in mine.pop(k)]
         if now_wall_s is not None and self._due_wall:
             ready = [x for x in self._due_wall if x[1] == receiver and x[0] <= now_wall_s]
             self._due_wall = [x for x in self._due_wall if not (x[1] == receiver and x[0] <= now_wall_s)]

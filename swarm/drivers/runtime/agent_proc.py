@@ -59,6 +59,7 @@ LAUNCHER = "launcher"
 LAST_BUNDLES_TIMEOUT_S = 2.0
 GREET_EVERY_S = 0.05
 POSE_MEMORY = 10_000  # steps of own positions kept for late bundles
+FINAL_LINGER_S = 10.0  # after the final map, at most this long until the world leaves
 
 
 class _FanOut(asyncio.Event):
@@ -227,8 +228,23 @@ class Agent:
             with contextlib.suppress(asyncio.CancelledError):
                 await greeter
             self._send_final()
+            await self._linger()
             if self.token is not None:
                 self.token.undeclare()
+
+    async def _linger(self) -> None:
+        """Keep the session open until the world is gone (it leaves once it
+        holds every final map and has written the run folder), at most
+        ``FINAL_LINGER_S``: a session closed at once may drop the final
+        message still queued in it (seen with 64 processes on 2 cores)."""
+        def world_gone() -> bool:
+            self.members.update()
+            return "world" in self.members.dead
+
+        try:
+            await wait_for(self.notify, world_gone, FINAL_LINGER_S, lambda: "the world to leave")
+        except RuntimeFailure:
+            log.info("the world is still there %.0f s after the final map: leaving", FINAL_LINGER_S)
 
     async def _await_peers(self, obs: ObsMessage) -> None:
         """Until every live peer's bundle of the step before ``obs``'s is in (lockstep)."""

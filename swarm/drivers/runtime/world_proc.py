@@ -44,7 +44,7 @@ from swarm.world.side import Settled, WorldSide
 
 log = logging.getLogger(__name__)
 PROGRESS_EVERY_S = 0.05  # the launcher's progress line and test conditions need no more
-FINAL_TIMEOUT_S = 5.0
+FINAL_TIMEOUT_S = 10.0  # for the final maps: a swarm of processes on a loaded machine takes seconds
 DONE = "done"  # the reason of the world's own stop message
 
 
