@@ -30,6 +30,7 @@ from swarm.config import loader as scn
 from swarm.config.schema import ScenarioError
 from swarm.config.types import Scenario
 from swarm.config.vocab import LAYOUTS, RUNNERS, TIME_MODES
+from swarm.drivers.runtime.common import LOG_FORMAT
 from swarm.sweep.spec import SweepError
 
 log = logging.getLogger("swarm")
@@ -218,7 +219,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.INFO,
-        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+        format=LOG_FORMAT,
         stream=sys.stderr,
     )
     handlers = {"run": cmd_run, "sweep": cmd_sweep, "plot": cmd_plot, "scenario": cmd_scenario,

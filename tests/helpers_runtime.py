@@ -35,8 +35,10 @@ def comparable(s: dict[str, Any]) -> dict[str, Any]:
 
 
 def logs(folder: Path) -> dict[str, str]:
-    """Each process's log text, by process name (world, uav-1, ...)."""
-    return {p.stem: p.read_text(errors="replace") for p in sorted((folder / "logs").glob("*.log"))}
+    """Each swarm process's log text, by process name (world, uav-1, ...;
+    not the fork server's, which only forks the agents)."""
+    return {p.stem: p.read_text(errors="replace") for p in sorted((folder / "logs").glob("*.log"))
+            if p.stem != "forkserver"}
 
 
 def dropped_warnings(log_text: str) -> Counter[str]:

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from swarm.bus.base import Overflow, Subscription
 from swarm.bus.zenoh_bus import ZenohBus
 from swarm.config import loader
-from swarm.drivers.runtime.agent_proc import Agent
+from swarm.drivers.runtime.agent_proc import GREET_MAX_S, Agent
 from swarm.protocol import keys, wire
 from swarm.protocol.messages import Hello
 
@@ -49,7 +49,7 @@ async def test_an_agent_is_alive_only_once_it_has_heard_every_peer(zenoh_bus_fac
         assert await _alive(watch, "uav-1", 15.0)
         assert agent.greeted == {"uav-2"}
         n = heard.received
-        await asyncio.sleep(0.3)
+        await asyncio.sleep(GREET_MAX_S + 0.2)  # the greetings back off to one every GREET_MAX_S
         assert heard.received > n
         agent.step = 0  # the first observation has been taken: the greeting ends
         await asyncio.wait_for(greeter, 5.0)

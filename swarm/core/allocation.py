@@ -14,7 +14,8 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
+
+from swarm.core.lsap import linear_sum_assignment
 
 
 @dataclass(frozen=True)

@@ -19,8 +19,9 @@ Point sets are arrays of shape (k, 2) in metres; k may be 0.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 from scipy.special import xlogy
+
+from swarm.core.lsap import linear_sum_assignment
 
 
 def _points(a: np.ndarray) -> np.ndarray:

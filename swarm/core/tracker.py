@@ -46,9 +46,9 @@ from operator import attrgetter
 from typing import cast
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from swarm.core.kalman import Kalman, frozen
+from swarm.core.lsap import linear_sum_assignment
 
 
 @dataclass(frozen=True)

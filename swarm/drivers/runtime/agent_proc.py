@@ -12,7 +12,8 @@ the same, but it never waits for peers: the brain gets what has arrived.
 Start-up (the greeting): an agent declares its liveliness token, which the
 world waits for before step 0, only once it has heard every peer on the
 peer's radio key (a :class:`~swarm.protocol.messages.Hello`, or a bundle),
-and it greets on its own radio key every ``GREET_EVERY_S`` until its first
+and it greets on its own radio key (every ``GREET_EVERY_S`` at first, backing
+off to ``GREET_MAX_S``) until its first
 observation. So when step 0 begins every path between two UAVs has carried a
 message, and no bundle of step 0 can be put before its receivers'
 subscriptions reach the sender (a lost bundle would stall the lockstep).
@@ -57,7 +58,9 @@ from swarm.protocol.records import RadioBundle
 log = logging.getLogger(__name__)
 LAUNCHER = "launcher"
 LAST_BUNDLES_TIMEOUT_S = 2.0
-GREET_EVERY_S = 0.05
+GREET_EVERY_S = 0.05  # the first greetings' interval; it grows by GREET_BACKOFF up to GREET_MAX_S
+GREET_BACKOFF = 1.5
+GREET_MAX_S = 0.5
 POSE_MEMORY = 10_000  # steps of own positions kept for late bundles
 FINAL_LINGER_S = 10.0  # after the final map, at most this long until the world leaves
 
@@ -256,13 +259,17 @@ class Agent:
         liveliness token once every peer has been heard (the module's docstring)."""
         hello = wire.encode_hello(Hello(self.id))
         peers = {u.id for u in self.sc.uavs} - {self.id}
+        every_s = GREET_EVERY_S
         while self.step < 0 and not self.stop.is_set():
             self.bus.put(keys.radio(self.run, self.id), hello)
             self._pump()
             if self.token is None and peers <= self.greeted | self.members.dead:
                 self.token = self.bus.declare_token(keys.alive(self.run, self.id))
                 log.info("heard every peer: alive")
-            await asyncio.sleep(GREET_EVERY_S)
+            await asyncio.sleep(every_s)
+            # backing off: a swarm of n greeting every 50 ms puts n * n greetings a second through the
+            # router, which at 64 UAVs on 2 cores took longer to get through than the processes to start
+            every_s = min(GREET_MAX_S, every_s * GREET_BACKOFF)
 
     async def _hear_last_bundles(self) -> None:
         """At the end of a lockstep run, the peers' bundles of the last step

@@ -16,6 +16,7 @@ from swarm.core.memo import keep
 from swarm.protocol import keys, wire
 
 log = logging.getLogger(__name__)
+LOG_FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"  # every process's log lines
 STEP_TIMEOUT_S = 30.0  # a lockstep wait longer than this is a failure, not a slow step
 STARTUP_TIMEOUT_S = 60.0
 CONNECT_TIMEOUT_MS = int(STARTUP_TIMEOUT_S * 1000)  # a child may start before its router listens, on a loaded machine

@@ -20,13 +20,14 @@ import asyncio
 import contextlib
 import json
 import logging
+import os
 import secrets
 import signal
 import socket
 import sys
 import time
 from pathlib import Path
-from typing import Any, AsyncIterator, Callable
+from typing import Any, AsyncIterator, Callable, Mapping, Protocol
 
 from swarm.bus.base import Overflow
 from swarm.bus.zenoh_bus import ZenohBus, make_config
@@ -35,6 +36,7 @@ from swarm.config.ids import natural_sorted
 from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
 from swarm.drivers.runtime.common import CONNECT_TIMEOUT_MS, BadInput
+from swarm.drivers.runtime.forkserver_client import ForkServer
 from swarm.outputs.run_folder import SUMMARY, write_text_atomic
 from swarm.protocol import keys, wire
 from swarm.protocol.messages import CtlMessage
@@ -49,6 +51,24 @@ def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+FORKSERVER_ENV = "SWARM_FORKSERVER"  # "0": every agent process a fresh interpreter (no fork server)
+
+
+class Proc(Protocol):
+    """What the launcher uses of a process: an ``asyncio.subprocess.Process``,
+    or a :class:`~swarm.drivers.runtime.forkserver.ForkedProcess`."""
+
+    @property
+    def pid(self) -> int: ...
+
+    @property
+    def returncode(self) -> int | None: ...
+
+    def send_signal(self, sig: int) -> None: ...
+
+    async def wait(self) -> int: ...
 
 
 class ProcessFailed(RuntimeError):
@@ -80,7 +100,7 @@ async def spawn(out: Path, name: str, args: list[str]) -> asyncio.subprocess.Pro
         )
 
 
-async def reap(procs: dict[str, asyncio.subprocess.Process], grace_s: float) -> None:
+async def reap(procs: Mapping[str, Proc], grace_s: float) -> None:
     """Wait up to ``grace_s`` for the processes to end, then SIGTERM, then SIGKILL."""
     running = [p for p in procs.values() if p.returncode is None]
     if running and grace_s > 0:
@@ -104,7 +124,7 @@ class LiveSwarm:
         run_id: str,
         endpoint: str,
         bus: ZenohBus,
-        procs: dict[str, asyncio.subprocess.Process],
+        procs: dict[str, Proc],
     ) -> None:
         self.sc, self.out, self.run_id, self.endpoint, self.bus = sc, out, run_id, endpoint, bus
         self.notify = asyncio.Event()
@@ -230,15 +250,23 @@ async def open_swarm(
     write_text_atomic(scenario_path, scn.to_toml(sc))
     run_id = f"r{secrets.token_hex(4)}"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    procs: dict[str, asyncio.subprocess.Process] = {}
+    procs: dict[str, Proc] = {}
     live: LiveSwarm | None = None
+    server: ForkServer | None = None
     try:
         base = _child_args("world", scenario_path, run_id, mode, zenoh_config)
         procs["world"] = await spawn(out, "world", base + ["--listen", endpoint, "--out", str(out), "--t0", repr(t0)])
+        if os.environ.get(FORKSERVER_ENV, "1") != "0":
+            log_path(out, "forkserver").parent.mkdir(parents=True, exist_ok=True)  # noqa: ASYNC240 (once)
+            server = await ForkServer.start(str(log_path(out, "forkserver")))
         for name, hosted in agent_hosts(natural_sorted(x.id for x in sc.uavs), agents_per_process).items():
-            ids = [a for u in hosted for a in ("--id", u)]
-            procs[name] = await spawn(out, name, _child_args("agent", scenario_path, run_id, mode, zenoh_config)
-                                      + ["--connect", endpoint, *ids])
+            if server is not None:
+                fields = {"scenario": str(scenario_path), "run_id": run_id, "mode": mode, "watch_launcher": True,
+                          "zenoh_config": zenoh_config, "connect": endpoint, "id": hosted}
+                procs[name] = await server.fork(name, fields, str(log_path(out, name)))
+            else:
+                args = _child_args("agent", scenario_path, run_id, mode, zenoh_config) + ["--connect", endpoint]
+                procs[name] = await spawn(out, name, args + [a for u in hosted for a in ("--id", u)])
         conf = make_config("client", connect=[endpoint], connect_timeout_ms=CONNECT_TIMEOUT_MS)
         live = LiveSwarm(sc, out, run_id, endpoint, await ZenohBus.open_async(conf), procs)
         token = live.bus.declare_token(keys.alive(run_id, "launcher"))
@@ -252,3 +280,5 @@ async def open_swarm(
             await live.bus.aclose()
         else:
             await reap(procs, 0.0)
+        if server is not None:
+            await server.close()

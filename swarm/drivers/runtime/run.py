@@ -8,6 +8,7 @@ import cProfile
 import logging
 import os
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -99,19 +100,21 @@ async def _serve_child(kind: str, args: argparse.Namespace, sc: Scenario) -> int
     from swarm.drivers.runtime.agent_proc import run_agents
     from swarm.drivers.runtime.world_proc import run_world
 
+    if kind == "agent":  # bad input stops before the session opens
+        unknown = sorted(set(args.id) - {u.id for u in sc.uavs})
+        if unknown or len(set(args.id)) != len(args.id):
+            log.error("no UAV %s in the scenario" if unknown else "a UAV named twice: %s", unknown or args.id)
+            return 2
     connect = [args.connect] if args.connect else []
     listen = [args.listen] if getattr(args, "listen", None) else []
     mode = "router" if listen else "client"
     conf = make_config(mode, connect, listen, args.zenoh_config, CONNECT_TIMEOUT_MS if connect else None)
     bus = await ZenohBus.open_async(conf)
+    log.info("%s: session open, %.2f s of CPU since the interpreter started", kind, time.process_time())
     try:
         if kind == "world":
             out = Path(args.out) if args.out else default_run_dir(sc)
             return await run_world(sc, args.run_id, bus, args.mode, out, args.t0, args.watch_launcher)
-        unknown = sorted(set(args.id) - {u.id for u in sc.uavs})
-        if unknown or len(set(args.id)) != len(args.id):
-            log.error("no UAV %s in the scenario" if unknown else "a UAV named twice: %s", unknown or args.id)
-            return 2
         return await run_agents(sc, args.id, args.run_id, bus, args.mode, args.watch_launcher)
     finally:
         await bus.aclose()
