@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import reference_replay
 from test_fusion_replay import MODEL as MODEL_3
-from test_fusion_replay import assert_same
+from test_fusion_replay import Channel, assert_same
 
 from agents.fusion.replay import Replay
 from swarm.protocol.records import Gimbal, ObsRecord, Pose, RadioBundle, own_record
@@ -41,27 +41,6 @@ def swarm_records(ids: list[str], n_steps: int, seed: int) -> dict[str, list[Obs
     return out
 
 
-class Channel:
-    """Seeded: loss, a delay of 1 + U{0..max_extra} steps, duplicates, and
-    ``cut(step, a, b)``; receivers in the swarm's sorted order."""
-
-    def __init__(self, ids: list[str], seed: int, loss: float, max_extra: int, dup: float, cut) -> None:  # type: ignore[no-untyped-def]
-        self.ids, self.rng = ids, np.random.default_rng(seed)
-        self.loss, self.max_extra, self.dup, self.cut = loss, max_extra, dup, cut
-        self.queue: dict[tuple[int, str], list[RadioBundle]] = {}
-
-    def send(self, b: RadioBundle) -> None:
-        for r in self.ids:
-            if r == b.sender or self.cut(b.step, b.sender, r) or self.rng.random() < self.loss:
-                continue
-            for _ in range(2 if self.rng.random() < self.dup else 1):
-                at = b.step + 1 + int(self.rng.integers(0, self.max_extra + 1))
-                self.queue.setdefault((at, r), []).append(b)
-
-    def deliver(self, step: int, uid: str) -> list[RadioBundle]:
-        return sorted(self.queue.pop((step, uid), []), key=lambda b: (b.sender, b.step))
-
-
 def outsider_bundle(step: int) -> RadioBundle:
     """A sender outside the swarm with its own records (kept, relayed) and a digest."""
     rec = own_record("zz-out", step, Pose(400.0, 300.0, 150.0, 0.0), DOWN, np.zeros((0, 2)))
@@ -74,7 +53,7 @@ def run(cls: type, ids: list[str], flying: list[str], n_steps: int, seed: int, b
     recs = swarm_records(flying, n_steps, seed)
     model = model_for(ids)
     fusions = {u: cls(model, u, ids, budget) for u in flying}
-    channel = Channel(flying, seed, loss=0.3, max_extra=4, dup=0.1, cut=cut)
+    channel = Channel(seed, loss=0.3, max_extra=4, dup=0.1, cut=cut, ids=flying)
     sent = []
     for k in range(n_steps):
         for uid in flying:

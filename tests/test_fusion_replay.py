@@ -108,13 +108,14 @@ class Channel:
     and a second time (independent delay) with probability ``dup``."""
 
     def __init__(self, seed: int, loss: float = 0.0, max_extra: int = 0, dup: float = 0.0,
-                 cut: Callable[[int, str, str], bool] = lambda k, a, b: False) -> None:  # fmt: skip
+                 cut: Callable[[int, str, str], bool] = lambda k, a, b: False,
+                 ids: Sequence[str] = IDS) -> None:  # fmt: skip
         self.rng = np.random.default_rng(seed)
-        self.loss, self.max_extra, self.dup, self.cut = loss, max_extra, dup, cut
+        self.loss, self.max_extra, self.dup, self.cut, self.ids = loss, max_extra, dup, cut, ids
         self.queue: dict[tuple[int, str], list[RadioBundle]] = {}
 
     def send(self, b: RadioBundle) -> None:
-        for r in IDS:
+        for r in self.ids:
             if r == b.sender or self.cut(b.step, b.sender, r) or self.rng.random() < self.loss:
                 continue
             for _ in range(2 if self.rng.random() < self.dup else 1):
