@@ -104,6 +104,16 @@ async def test_launch_swarm_runs_a_short_mission(tmp_path: Path) -> None:
     assert {name: proc.returncode for name, proc in swarm.procs.items()} == {"world": 0, "uav-1": 0, "uav-2": 0}
 
 
+async def test_swarm_factory_hosts_agents_together(swarm_factory: Callable[..., Any]) -> None:
+    async with swarm_factory(None, "fleet.count=5", "mission.duration_s=6", agents_per_process=2) as swarm:
+        p = await swarm.wait_until(at_step(5), timeout_s=60)
+        assert sorted(p["alive"]) == [f"uav-{i}" for i in range(1, 6)]
+        await swarm.wait_finished(timeout_s=60)
+    assert sorted(swarm.procs) == ["agents-uav-1..uav-2", "agents-uav-3..uav-4", "uav-5", "world"]
+    assert all(proc.returncode == 0 for proc in swarm.procs.values())
+    assert swarm.summary()["steps"] == 20 and len(swarm.summary()["runtime"]["agent_busy_s"]) == 5
+
+
 async def test_wait_until_a_condition_that_never_holds_times_out(swarm_factory: Callable[..., Any]) -> None:
     def never(p: dict[str, Any]) -> bool:
         return False
