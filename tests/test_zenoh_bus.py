@@ -24,14 +24,16 @@ BusFactory = Callable[[], ZenohBus]
 Spawn = Callable[..., Awaitable[asyncio.subprocess.Process]]
 
 
-async def wait_routed(pub: ZenohBus, sub_bus: ZenohBus, key: str, timeout_s: float = 10.0) -> Subscription:
-    """Return once what ``pub`` puts on ``key`` reaches ``sub_bus``.
+async def wait_routed(pub: ZenohBus, sub_bus: ZenohBus, key: str, timeout_s: float = 10.0,
+                      warm: Subscription | None = None) -> Subscription:
+    """Return once what ``pub`` puts on ``key`` reaches ``sub_bus`` (through
+    ``warm`` if given: then that is the subscription proved routed).
 
     A subscription is routed some time after ``subscribe()`` returns: a warm-up
     subscription receives numbered probes until the last one sent arrives
     (the earlier ones, before it in order, are all in by then). A subscription
     declared afterwards on ``sub_bus`` gets every later sample and no probe."""
-    warm = sub_bus.subscribe(key, maxsize=4096, overflow=Overflow.DROP_NEWEST)
+    warm = warm or sub_bus.subscribe(key, maxsize=4096, overflow=Overflow.DROP_NEWEST)
     async with asyncio.timeout(timeout_s):
         for n in itertools.count():
             probe = b"probe-%d" % n
@@ -98,13 +100,18 @@ async def test_round_trip_between_two_clients(zenoh_bus_factory: BusFactory) -> 
 async def test_overflow_policy_on_a_real_session(zenoh_bus_factory: BusFactory, overflow: Overflow, kept: range) -> None:
     a, b = zenoh_bus_factory(), zenoh_bus_factory()
     key = "swarm/test/overflow"
-    await wait_routed(a, b, key)
     sub = b.subscribe(key, maxsize=10, overflow=overflow)
+    await wait_routed(a, b, key, warm=sub)  # this very subscription proved routed (a later one may not be yet)
+    a.put(key, b"flush")  # from one publisher samples arrive in order: past it, no probe is still coming
+    async with asyncio.timeout(10):
+        while (await sub.get()).payload != b"flush":
+            pass
+    received, dropped = sub.received, sub.dropped  # the probes' and the flush's
     for i in range(100):  # no await in between: all 100 reach the loop before anyone drains
         a.put(key, b"%d" % i)
-    await wait_received(sub, 100, timeout_s=10)
+    await wait_received(sub, received + 100, timeout_s=10)
     assert [int(s.payload) for s in sub.drain()] == list(kept)
-    assert (sub.received, sub.dropped) == (100, 90)
+    assert (sub.received - received, sub.dropped - dropped) == (100, 90)
 
 
 async def test_a_slow_subscriber_does_not_delay_another_key(zenoh_bus_factory: BusFactory) -> None:
