@@ -97,11 +97,12 @@ class RadioHub:
 
     def pump(self) -> None:
         for sender, sub in self.subs:
+            if not len(sub):  # every hosted agent pumps, often: most subscriptions are empty
+                continue
             items = sub.drain()
-            if items:
-                for uav_id, feed in self.feeds.items():
-                    if uav_id != sender:
-                        feed.items += items
+            for uav_id, feed in self.feeds.items():
+                if uav_id != sender:
+                    feed.items += items
 
 
 class _Feed:

@@ -219,6 +219,12 @@ class LiveSwarm:
         return json.loads((self.out / SUMMARY).read_text())
 
 
+def _agent_argv(fields: dict[str, Any]) -> list[str]:
+    """``swarm agent``'s command line for the fields of its arguments (what the fork server takes)."""
+    args = _child_args("agent", Path(fields["scenario"]), fields["run_id"], fields["mode"], fields["zenoh_config"])
+    return args + ["--connect", fields["connect"]] + [a for u in fields["id"] for a in ("--id", u)]
+
+
 def _child_args(kind: str, scenario_path: Path, run_id: str, mode: TimeMode, zenoh_config: str | None) -> list[str]:
     args = [kind, str(scenario_path), "--run-id", run_id, "--mode", mode, "--watch-launcher"]
     if zenoh_config:
@@ -260,13 +266,12 @@ async def open_swarm(
             log_path(out, "forkserver").parent.mkdir(parents=True, exist_ok=True)  # noqa: ASYNC240 (once)
             server = await ForkServer.start(str(log_path(out, "forkserver")))
         for name, hosted in agent_hosts(natural_sorted(x.id for x in sc.uavs), agents_per_process).items():
+            fields = {"scenario": str(scenario_path), "run_id": run_id, "mode": mode, "watch_launcher": True,
+                      "zenoh_config": zenoh_config, "connect": endpoint, "id": hosted}
             if server is not None:
-                fields = {"scenario": str(scenario_path), "run_id": run_id, "mode": mode, "watch_launcher": True,
-                          "zenoh_config": zenoh_config, "connect": endpoint, "id": hosted}
                 procs[name] = await server.fork(name, fields, str(log_path(out, name)))
             else:
-                args = _child_args("agent", scenario_path, run_id, mode, zenoh_config) + ["--connect", endpoint]
-                procs[name] = await spawn(out, name, args + [a for u in hosted for a in ("--id", u)])
+                procs[name] = await spawn(out, name, _agent_argv(fields))
         conf = make_config("client", connect=[endpoint], connect_timeout_ms=CONNECT_TIMEOUT_MS)
         live = LiveSwarm(sc, out, run_id, endpoint, await ZenohBus.open_async(conf), procs)
         token = live.bus.declare_token(keys.alive(run_id, "launcher"))
