@@ -8,7 +8,8 @@
     swarm scenario            print the built-in default scenario (commented TOML;
                               --uavs N: with a [fleet] of N UAVs)
     swarm bench               print the benchmark figures as one JSON object
-    swarm router [--listen ENDPOINT]
+    swarm router [--listen ENDPOINT] [--connect ENDPOINT ...] [--zenoh-config FILE]
+    swarm deploy certs|acl DIR --uavs ID,...   the lab kit: credentials, router config (deploy/README.md)
     swarm world SCENARIO (--connect ENDPOINT | --listen ENDPOINT) [--run-id ID] [--out DIR]
     swarm agent --id UAV SCENARIO --connect ENDPOINT [--run-id ID]
 
@@ -61,7 +62,9 @@ def _parser() -> argparse.ArgumentParser:
     _add_scenario_args(run, required=False)
     run.add_argument("--runner", choices=RUNNERS, default="zenoh")
     run.add_argument("--mode", choices=TIME_MODES, default="lockstep")
-    run.add_argument("--zenoh-config", help="a Zenoh json5 config file for the world and agents")
+    run.add_argument("--zenoh-config", help="a Zenoh json5 config file for every process of the run (see deploy/)")
+    run.add_argument("--secure", action="store_true",
+                     help="zenoh runner: mutual TLS and an access-control list, with fresh credentials in <run>/secrets")
     run.add_argument("--agents-per-process", type=_positive_int, default=1, metavar="K",
                      help="zenoh runner: host K agents in each process (1: each UAV its own process, as on a real UAV)")
     run.add_argument("--out", help="run folder (default: runs/<time>-<name>-s<seed>)")
@@ -83,8 +86,12 @@ def _parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="print benchmark figures as JSON")
     bench.add_argument("--quick", action="store_true", help="fewer repeats (for a smoke check)")
     router = sub.add_parser("router", help="run a Zenoh router for swarms on several hosts")
-    router.add_argument("--listen", default="tcp/127.0.0.1:7447")
+    router.add_argument("--listen", help="endpoint to listen on; wins over the config file's "
+                        "(default without a file: tcp/127.0.0.1:7447)")
+    router.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                        help="another router to link to (a router per host); repeat; wins over the file's")
     router.add_argument("--zenoh-config", help="a Zenoh json5 config file")
+    _add_deploy_args(sub.add_parser("deploy", help="the lab kit: credentials and router configs (deploy/README.md)"))
     world = sub.add_parser("world", help="run the world process of a swarm")
     _add_scenario_args(world, required=True)
     _add_zenoh_args(world)
@@ -97,6 +104,24 @@ def _parser() -> argparse.ArgumentParser:
     agent.add_argument("--id", required=True, action="append",
                        help="the UAV's id in the scenario; given again, each more UAV hosted in this process")
     return p
+
+
+def _add_deploy_args(deploy: argparse.ArgumentParser) -> None:
+    kit = deploy.add_subparsers(dest="kit", required=True)
+    certs = kit.add_parser("certs", help="a CA, a certificate per process, a client config per process")
+    acl = kit.add_parser("acl", help="a router's config: mutual TLS and the access-control list")
+    for p in (certs, acl):
+        p.add_argument("dir", help="the kit's folder (created; keys mode 0600)")
+        who = p.add_mutually_exclusive_group(required=True)
+        who.add_argument("--uavs", help="the UAV ids, comma-separated")
+        who.add_argument("--scenario", help="a scenario file: its UAVs")
+        p.add_argument("--routers", default="router", help="the routers' names, comma-separated (default: router)")
+    certs.add_argument("--router", default="tls/127.0.0.1:7447", help="the endpoint the clients connect to")
+    certs.add_argument("--host", action="append", default=[],
+                       help="a name or address the routers are reached at (their certificates say so); repeat")
+    acl.add_argument("--name", default="router", help="which router's config to write (default: router)")
+    acl.add_argument("--listen", action="append", help="endpoint to listen on (default tls/0.0.0.0:7447); repeat")
+    acl.add_argument("--link", action="append", default=[], help="another router's endpoint to link to; repeat")
 
 
 def _positive_int(text: str) -> int:
@@ -125,7 +150,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         from swarm.drivers.runtime.run import run_zenoh
 
-        zenoh_summary = asyncio.run(run_zenoh(sc, out, args.mode, args.zenoh_config, args.agents_per_process))
+        zenoh_summary = asyncio.run(run_zenoh(sc, out, args.mode, args.zenoh_config, args.agents_per_process, args.secure))
         if zenoh_summary is None:
             return EXIT_FAILED
         summary = zenoh_summary
@@ -209,10 +234,30 @@ def cmd_child(args: argparse.Namespace) -> int:
     return asyncio.run(serve_child(args.command, args, _load(args)))
 
 
+def cmd_deploy(args: argparse.Namespace) -> int:
+    from swarm.deploy.kit import DEFAULT_LISTEN, write_certs, write_router_config
+
+    uavs = [u.id for u in scn.load(args.scenario).uavs] if args.scenario else [u for u in args.uavs.split(",") if u]
+    routers = [r for r in args.routers.split(",") if r]
+    folder = Path(args.dir)
+    try:
+        if args.kit == "certs":
+            written = write_certs(folder, uavs, routers, args.host, args.router)
+        elif args.name not in routers:
+            raise ValueError(f"--name {args.name} is not one of --routers {','.join(routers)}")
+        else:
+            written = [write_router_config(folder, args.name, uavs, args.listen or [DEFAULT_LISTEN], args.link, routers)]
+    except (ValueError, OSError) as e:
+        print(f"swarm: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print("\n".join(str(p) for p in written))
+    return 0
+
+
 def cmd_router(args: argparse.Namespace) -> int:
     from swarm.drivers.runtime.run import serve_router
 
-    return asyncio.run(serve_router(args.listen, args.zenoh_config))
+    return asyncio.run(serve_router(args.listen, args.zenoh_config, args.connect))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -223,7 +268,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         stream=sys.stderr,
     )
     handlers = {"run": cmd_run, "sweep": cmd_sweep, "plot": cmd_plot, "scenario": cmd_scenario,
-                "bench": cmd_bench, "router": cmd_router, "world": cmd_child, "agent": cmd_child}
+                "bench": cmd_bench, "router": cmd_router, "deploy": cmd_deploy, "world": cmd_child, "agent": cmd_child}
     try:
         return handlers[args.command](args)
     except (ScenarioError, SweepError) as e:

@@ -153,12 +153,15 @@ async def launch_swarm(
     out: str | os.PathLike[str] | None = None,
     mode: TimeMode = "lockstep",
     agents_per_process: int = 1,
+    secure: bool = False,
 ) -> AsyncIterator[LiveSwarm]:
     """A running swarm (see ``swarm.drivers.runtime.launcher.open_swarm``): the
     default scenario, a TOML file merged over it, or a Scenario; then the
     ``KEY=VALUE`` overrides; ``agents_per_process`` agents hosted in each
-    agent process (``swarm run --agents-per-process``). Whatever still runs
-    is stopped on leaving."""
+    agent process (``swarm run --agents-per-process``); ``secure``: mutual
+    TLS and the access-control list, fresh credentials in the run folder's
+    ``secrets`` (``swarm run --secure``). Whatever still runs is stopped on
+    leaving."""
     from swarm.config import loader as scn
     from swarm.config.types import Scenario
     from swarm.drivers.runtime.launcher import open_swarm
@@ -169,7 +172,7 @@ async def launch_swarm(
         sc = scn.load(None if scenario_or_path is None else os.fspath(scenario_or_path), overrides)
     folder = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="swarm-test-"))
     log.info("swarm %r (%s) in %s", sc.name, mode, folder)
-    async with open_swarm(sc, folder, mode, agents_per_process=agents_per_process) as live:
+    async with open_swarm(sc, folder, mode, agents_per_process=agents_per_process, secure=secure) as live:
         yield live
 
 
@@ -184,9 +187,11 @@ def swarm_factory(tmp_path: Path) -> Callable[..., contextlib.AbstractAsyncConte
         out: str | os.PathLike[str] | None = None,
         mode: TimeMode = "lockstep",
         agents_per_process: int = 1,
+        secure: bool = False,
     ) -> contextlib.AbstractAsyncContextManager[LiveSwarm]:
         folder = out if out is not None else tmp_path / f"swarm-{next(counter)}"
-        return launch_swarm(scenario_or_path, *overrides, out=folder, mode=mode, agents_per_process=agents_per_process)
+        return launch_swarm(scenario_or_path, *overrides, out=folder, mode=mode,
+                            agents_per_process=agents_per_process, secure=secure)
 
     return factory
 

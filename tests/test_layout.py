@@ -17,6 +17,7 @@ ALLOWED: dict[str, set[str]] = {
     "swarm.world": {"swarm.world", "agents", "swarm.protocol", "swarm.config", "swarm.core"},
     "swarm.bus": {"swarm.bus"},
     "swarm.outputs": {"swarm.outputs", "swarm.config", "swarm.core"},
+    "swarm.deploy": {"swarm.deploy", "swarm.protocol", "swarm.config", "swarm.core"},
 }
 BELOW_THE_DRIVERS = set(ALLOWED) | {"swarm.drivers"}
 ALLOWED["swarm.drivers"] = BELOW_THE_DRIVERS | {"netem"}

@@ -23,6 +23,10 @@ noisy. Keys (later work adds its own):
   ``zenoh_floor_vs_inproc_wall_ratio`` over the in-process mission: the
   least ``zenoh_vs_inproc_wall_ratio`` any work on the processes could reach;
 - ``startup_s``: from the launcher's start to the world's first step;
+- ``secure_vs_plain_wall_ratio``: the same lockstep on the secured bus
+  (``--secure``: mutual TLS on every link, the access-control list on the
+  world's router) over the plain one, medians of ``SECURE_PAIRS`` runs of
+  each taken in turn; ``secure_lockstep_wall_s`` the secured median;
 - ``radio_latency_p50_ms`` / ``radio_latency_p99_ms``: radio bundle latency
   (sender's publish to the receiver's event loop) from the agents' own
   counters, in realtime mode on a 15 s mission;
@@ -69,6 +73,8 @@ from swarm.config.vocab import TimeMode
 from swarm.core import probmap
 from swarm.core.camera import CameraPose, footprint_cells
 from swarm.core.grid import Grid
+
+SECURE_PAIRS = 3
 
 
 def _median_s(fn: Callable[[], Any], repeats: int) -> float:
@@ -155,14 +161,19 @@ def bench_zenoh(sc: Scenario, inproc_wall_s: float) -> dict[str, Any]:
     from swarm.bench import floor
     from swarm.drivers.runtime.launcher import open_swarm
 
-    async def one(scenario: Scenario, mode: TimeMode, out: Path) -> dict[str, Any]:
-        async with open_swarm(scenario, out, mode) as live:
+    async def one(scenario: Scenario, mode: TimeMode, out: Path, secure: bool = False) -> dict[str, Any]:
+        async with open_swarm(scenario, out, mode, secure=secure) as live:
             await live.wait_finished(600)
             return live.summary()
 
     with tempfile.TemporaryDirectory() as tmp:
         lock = asyncio.run(one(sc, "lockstep", Path(tmp) / "lockstep"))
         real = asyncio.run(one(scn.load(None, ["mission.duration_s=15"]), "realtime", Path(tmp) / "realtime"))
+        # plain and secured runs in turn, SECURE_PAIRS of each: a burst of load on the machine hits both
+        walls: dict[bool, list[float]] = {False: [lock["wall_time_s"]], True: []}
+        for i in range(2 * SECURE_PAIRS - 1):
+            secure = i % 2 == 0
+            walls[secure].append(asyncio.run(one(sc, "lockstep", Path(tmp) / f"pair-{i}", secure))["wall_time_s"])
     floor_s = asyncio.run(floor.measure(sorted(u.id for u in sc.uavs), lock["steps"]))
     return {
         "zenoh_lockstep_wall_s": lock["wall_time_s"],
@@ -170,6 +181,8 @@ def bench_zenoh(sc: Scenario, inproc_wall_s: float) -> dict[str, Any]:
         "zenoh_floor_s": floor_s,
         "zenoh_floor_vs_inproc_wall_ratio": floor_s / inproc_wall_s,
         "startup_s": lock["runtime"]["startup_s"],
+        "secure_lockstep_wall_s": float(np.median(walls[True])),
+        "secure_vs_plain_wall_ratio": float(np.median(walls[True]) / np.median(walls[False])),
         "radio_latency_p50_ms": real["runtime"]["radio_latency_p50_ms"],
         "radio_latency_p99_ms": real["runtime"]["radio_latency_p99_ms"],
     }

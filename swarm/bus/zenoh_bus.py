@@ -15,29 +15,36 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import zenoh
 
 from swarm.bus.base import Bus, Overflow, Sample, Subscription, Token
 
 log = logging.getLogger(__name__)
+SessionError = zenoh.ZError  # a session that cannot open: no router there, or refused (TLS)
 
 
 def make_config(
-    mode: str = "client",
+    mode: str | None = None,
     connect: Sequence[str] = (),
     listen: Sequence[str] = (),
     config_file: str | None = None,
     connect_timeout_ms: int | None = None,
+    settings: Mapping[str, Any] | None = None,
 ) -> zenoh.Config:
-    """A Zenoh config. With ``config_file`` its settings stand (its ``mode`` too)
-    and only explicit ``connect`` / ``listen`` go over it; without one: ``mode``,
-    multicast scouting off, and the endpoints given."""
+    """A Zenoh config: ``config_file``'s settings (or, without one, client
+    mode and multicast scouting off), then what the caller gives, which wins:
+    ``mode``, ``connect`` / ``listen`` endpoints, and ``settings`` (config
+    path -> value, e.g. ``{"transport/link/tls/enable_mtls": True}``). Pass
+    only what the user asked for: a command line's defaults must not
+    replace the file's values."""
     conf = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
     if not config_file:
-        conf.insert_json5("mode", json.dumps(mode))
+        conf.insert_json5("mode", json.dumps(mode or "client"))
         conf.insert_json5("scouting/multicast/enabled", "false")
+    elif mode:
+        conf.insert_json5("mode", json.dumps(mode))
     if connect:
         conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
     if connect_timeout_ms is not None:  # keep trying, every 50-200 ms, a router that is still starting
@@ -47,7 +54,22 @@ def make_config(
         conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
     if mode == "router" and not config_file:
         conf.insert_json5("scouting/delay", "0")
+    for path, value in (settings or {}).items():
+        conf.insert_json5(path, json.dumps(value))
     return conf
+
+
+def listen_endpoints(conf: zenoh.Config) -> list[str]:
+    """The endpoints a config listens on, if it names them (Zenoh's default
+    is a table per mode, which names none)."""
+    got = json.loads(conf.get_json("listen/endpoints"))
+    return list(got) if isinstance(got, list) else []
+
+
+def config_document(conf: zenoh.Config) -> dict[str, Any]:
+    """The whole config as a JSON document (to write a process's config file)."""
+    doc: dict[str, Any] = json.loads(str(conf))
+    return doc
 
 
 class _ZenohToken(Token):

@@ -8,6 +8,7 @@ dotted key path. This is the config ring's one module that reads files.
 from __future__ import annotations
 
 import copy
+import hashlib
 import logging
 import re
 import tomllib
@@ -130,6 +131,12 @@ def from_dict(raw: Raw) -> Scenario:
 def to_toml(s: Scenario) -> str:
     """The fully resolved scenario as TOML (no ``*_defaults`` tables)."""
     return tomli_w.dumps(_to_raw(_values(s), ""))
+
+
+def digest(s: Scenario) -> str:
+    """16 hex digits of the resolved scenario (overrides applied): processes
+    on several hosts prove they run the same mission by comparing these."""
+    return hashlib.sha256(to_toml(s).encode()).hexdigest()[:16]
 
 
 def _read(path: str) -> Raw:

@@ -6,7 +6,9 @@ All keys are scoped by the run id, so two swarms on one router never mix:
 (UAV -> UAVs, the emulated radio), ``swarm/<run>/ctl`` (launcher and world
 -> everyone), ``swarm/<run>/progress`` (world -> launcher),
 ``swarm/<run>/final/<uav>`` (UAV -> world at the end), and liveliness
-tokens ``swarm/<run>/alive/<name>``.
+tokens ``swarm/<run>/alive/<name>`` and ``swarm/<run>/scenario/<name>/<digest>``
+(the scenario each process runs: a process on another host with another
+scenario file is refused).
 """
 
 from __future__ import annotations
@@ -21,6 +23,11 @@ def _check(name: str) -> str:
     if not NAME_RE.match(name):
         raise ValueError(f"not a valid run or agent name for a key expression: {name!r}")
     return name
+
+
+def checked_name(name: str) -> str:
+    """``name`` if it can be a run id or an agent name in a key, else ValueError."""
+    return _check(name)
 
 
 def obs(run: str, uav: str) -> str:
@@ -49,6 +56,28 @@ def progress(run: str) -> str:
 
 def alive(run: str, name: str) -> str:
     return f"{ROOT}/{_check(run)}/alive/{_check(name)}"
+
+
+def scenario(run: str, name: str, digest: str) -> str:
+    return f"{ROOT}/{_check(run)}/scenario/{_check(name)}/{_check(digest)}"
+
+
+def scenarios(run: str, name: str = "*") -> str:
+    """The scenario tokens of ``name`` (of everyone: ``*``)."""
+    return f"{ROOT}/{_check(run)}/scenario/{name if name == '*' else _check(name)}/*"
+
+
+def run_of(key: str) -> str:
+    """The run id a key belongs to."""
+    return key.split("/")[1]
+
+
+def any_run(kind: str, name: str | None = None) -> str:
+    """``swarm/*/<kind>[/<name>]`` (``name`` may be ``*`` or ``**``): a key of
+    every run, for access-control rules that hold whatever the run id."""
+    if name is None:
+        return f"{ROOT}/*/{_check(kind)}"
+    return f"{ROOT}/*/{_check(kind)}/{name if name in ('*', '**') else _check(name)}"
 
 
 def all_of(run: str, kind: str) -> str:

@@ -37,14 +37,18 @@ from agents.belief import BeliefModel
 from agents.brain import AgentBrain
 from netem.profiles import netem_config
 from swarm.bus.base import Bus, Overflow, Sample, Subscription, Token
+from swarm.config import loader as scn
 from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
 from swarm.drivers.radio import NetemRadio, counters_to_wire
 from swarm.drivers.runtime.common import (
+    HINT_AFTER_S,
     STARTUP_TIMEOUT_S,
     STEP_TIMEOUT_S,
     BadInput,
     Membership,
+    Refused,
+    RunCheck,
     RuntimeFailure,
     SharedDecodes,
     install_stop_signals,
@@ -122,6 +126,7 @@ class Agent:
     def __init__(
         self, sc: Scenario, uav_id: str, run_id: str, bus: Bus, mode: TimeMode, watch_launcher: bool,
         model: BeliefModel | None = None, shared: SharedDecodes | None = None, hub: RadioHub | None = None,
+        digest: str | None = None,
     ) -> None:
         self.sc, self.id, self.run, self.bus, self.mode = sc, uav_id, run_id, bus, mode
         self.watch_launcher = watch_launcher
@@ -150,6 +155,9 @@ class Agent:
         ]
         self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
         self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))
+        self.check = RunCheck(bus, run_id, [uav_id], digest or scn.digest(sc), "world", n)
+        self.world_seen = False
+        self.refused: str | None = None  # why the world refused this agent
 
     # --- inbound -------------------------------------------------------------
     def _pump(self) -> None:
@@ -161,8 +169,16 @@ class Agent:
                 log.info("stop at step %d: %s", msg.step, msg.reason)
                 self.stop_step = msg.step if msg.reason == "done" else None
                 self.stop.set()
+                if msg.reason.startswith(f"refused: {self.id} "):  # the world refused this very agent
+                    self.refused = msg.reason
         if self.watch_launcher and LAUNCHER in self.members.dead:
             log.warning("the launcher is gone: stopping")
+            self.stop.set()
+        if not self.world_seen and "world" in self.members.alive:
+            self.world_seen = True
+            log.info("%s: the world of run %s is here", self.id, self.run)
+        if "world" in self.members.dead and not self.stop.is_set():  # it was here, and its token is gone
+            log.warning("the world is gone: stopping")
             self.stop.set()
         now = time.time()
         for s in (s for sub in self.radio_subs for s in sub.drain()):
@@ -235,6 +251,7 @@ class Agent:
             await self._linger()
             if self.token is not None:
                 self.token.undeclare()
+            self.check.close()
 
     async def _linger(self) -> None:
         """Keep the session open until the world is gone (it leaves once it
@@ -294,14 +311,27 @@ class Agent:
 
         def ready() -> bool:
             self._pump()
+            if self.step < 0:
+                self.check.check({"world"})
+                if self.refused:
+                    raise Refused(f"the world {self.refused}")
             box[0] = box[0] or self._next_obs()
             if box[0] is None:
                 self._prepare()
             return box[0] is not None or self.stop.is_set()
 
         timeout = STARTUP_TIMEOUT_S if self.step < 0 else STEP_TIMEOUT_S
-        await wait_for(self.notify, ready, timeout, lambda: f"the observation of step {self.step + 1}")
+        hint = asyncio.get_running_loop().call_later(HINT_AFTER_S, self._hint) if self.step < 0 else None
+        try:
+            await wait_for(self.notify, ready, timeout, lambda: f"the observation of step {self.step + 1}")
+        finally:
+            if hint is not None:
+                hint.cancel()
         return box[0]
+
+    def _hint(self) -> None:
+        if "world" not in self.members.alive:
+            log.warning("%s: %s", self.id, self.check.hint("the world"))
 
     def _prepare(self) -> None:
         """Lockstep, while the world settles step k: once every peer's bundle
@@ -371,7 +401,8 @@ async def run_agents(
     model = BeliefModel.from_scenario(sc) if hosted else None
     shared = SharedDecodes() if hosted else None
     hub = RadioHub(bus, run_id, [u.id for u in sc.uavs]) if hosted else None
-    agents = [Agent(sc, u, run_id, bus, mode, watch_launcher, model, shared, hub) for u in uav_ids]
+    digest = scn.digest(sc)
+    agents = [Agent(sc, u, run_id, bus, mode, watch_launcher, model, shared, hub, digest) for u in uav_ids]
     stop = asyncio.Event()
     install_stop_signals(stop)
     relay = asyncio.create_task(_relay_stop(stop, [a.stop for a in agents]))
@@ -392,6 +423,9 @@ async def _relay_stop(stop: asyncio.Event, stops: list[asyncio.Event]) -> None:
 async def _serve(agent: Agent) -> int:
     try:
         await agent.serve()
+    except Refused as e:
+        log.error("%s refuses to join: %s", agent.id, e)
+        return 2
     except RuntimeFailure as e:
         log.error("%s: %s", agent.id, e)
         return 1

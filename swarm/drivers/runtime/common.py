@@ -11,7 +11,7 @@ import sys
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-from swarm.bus.base import Sample, Subscription
+from swarm.bus.base import Bus, Sample, Subscription
 from swarm.core.memo import keep
 from swarm.protocol import keys, wire
 
@@ -19,6 +19,7 @@ log = logging.getLogger(__name__)
 LOG_FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"  # every process's log lines
 STEP_TIMEOUT_S = 30.0  # a lockstep wait longer than this is a failure, not a slow step
 STARTUP_TIMEOUT_S = 60.0
+HINT_AFTER_S = 5.0  # a start-up that waits this long says which runs the router has instead
 CONNECT_TIMEOUT_MS = int(STARTUP_TIMEOUT_S * 1000)  # a child may start before its router listens, on a loaded machine
 
 
@@ -107,6 +108,61 @@ class Membership:
                     log.info("%s is gone", name)
                 self.alive.discard(name)
                 self.dead.add(name)
+
+
+class Refused(RuntimeFailure):
+    """The run cannot start with this process in it (another scenario): exit status 2."""
+
+
+class RunCheck:
+    """The run as this process sees it on the router: it announces its
+    scenario's digest (a liveliness token ``swarm/<run>/scenario/<name>/<digest>``)
+    and reads those of ``whose`` (a name, or ``*``), and it watches the
+    liveliness tokens of every run, to name a wrong run id when nobody of its
+    own comes (:meth:`hint`): every process declares its scenario token as
+    soon as its session is open, before it is alive in its run."""
+
+    def __init__(self, bus: Bus, run: str, names: list[str], digest: str, whose: str, notify: asyncio.Event) -> None:
+        self.run, self.digest = run, digest
+        self.tokens = [bus.declare_token(keys.scenario(run, n, digest)) for n in names]
+        self.sub = bus.watch_alive(keys.scenarios(run, whose), notify)
+        self.runs = bus.watch_alive(keys.any_run("scenario", "*") + "/*")
+        self.digests: dict[str, str] = {}  # name -> the digest it announces
+        self.elsewhere: dict[str, set[str]] = {}  # run id -> names alive in it
+
+    def update(self) -> None:
+        for s in self.sub.drain():
+            name, digest = s.key.split("/")[-2:]
+            if s.alive:
+                self.digests[name] = digest
+            elif self.digests.get(name) == digest:
+                del self.digests[name]
+        for s in self.runs.drain():
+            names = self.elsewhere.setdefault(keys.run_of(s.key), set())
+            (names.add if s.alive else names.discard)(s.key.split("/")[-2])
+
+    def check(self, among: set[str]) -> None:
+        """Raise :class:`Refused` if one of ``among`` runs another scenario."""
+        self.update()
+        for name in sorted(among & set(self.digests)):
+            if self.digests[name] != self.digest:
+                raise Refused(
+                    f"{name} runs another scenario (digest {self.digests[name]}; this process's {self.digest}): "
+                    "every host must load the same scenario file with the same --set overrides"
+                )
+
+    def hint(self, missing: str) -> str:
+        """One line for a start-up that waits too long: which runs the router has instead."""
+        self.update()
+        others = {r: sorted(n) for r, n in self.elsewhere.items() if n and r != self.run}
+        if not others:
+            return f"waiting for {missing} of run {self.run}; nobody of another run is on this router either"
+        seen = "; ".join(f"run {r}: {', '.join(n)}" for r, n in sorted(others.items()))
+        return f"waiting for {missing} of run {self.run}; this router has {seen} (a wrong --run-id?)"
+
+    def close(self) -> None:
+        for t in self.tokens:
+            t.undeclare()
 
 
 async def wait_for(

@@ -35,6 +35,7 @@ from swarm.config import loader as scn
 from swarm.config.ids import natural_sorted
 from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
+from swarm.drivers.runtime.busplan import plan_bus
 from swarm.drivers.runtime.common import CONNECT_TIMEOUT_MS, BadInput
 from swarm.drivers.runtime.forkserver_client import ForkServer
 from swarm.outputs.run_folder import SUMMARY, write_text_atomic
@@ -244,38 +245,47 @@ def agent_hosts(uav_ids: list[str], per_process: int) -> dict[str, list[str]]:
 
 @contextlib.asynccontextmanager
 async def open_swarm(
-    sc: Scenario, out: Path, mode: TimeMode = "lockstep", zenoh_config: str | None = None, agents_per_process: int = 1
+    sc: Scenario,
+    out: Path,
+    mode: TimeMode = "lockstep",
+    zenoh_config: str | None = None,
+    agents_per_process: int = 1,
+    secure: bool = False,
 ) -> AsyncIterator[LiveSwarm]:
     """Start a swarm; the world process is the run's Zenoh router (one hop
     fewer on the lockstep's critical path than a separate router), the agents
     and the launcher connect to it as clients, ``agents_per_process`` agents
-    in each agent process (:func:`agent_hosts`)."""
+    in each agent process (:func:`agent_hosts`); ``zenoh_config`` and
+    ``secure`` as in :mod:`~swarm.drivers.runtime.busplan`."""
     t0 = time.time()
     out.mkdir(parents=True, exist_ok=True)  # noqa: ASYNC240 (once, before anything runs)
     scenario_path = out / "scenario.toml"
     write_text_atomic(scenario_path, scn.to_toml(sc))
     run_id = f"r{secrets.token_hex(4)}"
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    hosts = agent_hosts(natural_sorted(x.id for x in sc.uavs), agents_per_process)
+    plan = plan_bus(out, free_port(), zenoh_config, secure, hosts)
     procs: dict[str, Proc] = {}
     live: LiveSwarm | None = None
     server: ForkServer | None = None
     try:
-        base = _child_args("world", scenario_path, run_id, mode, zenoh_config)
-        procs["world"] = await spawn(out, "world", base + ["--listen", endpoint, "--out", str(out), "--t0", repr(t0)])
+        base = _child_args("world", scenario_path, run_id, mode, plan.config("world"))
+        procs["world"] = await spawn(out, "world", base + ["--listen", plan.listen, "--out", str(out), "--t0", repr(t0)])
         if os.environ.get(FORKSERVER_ENV, "1") != "0":
             log_path(out, "forkserver").parent.mkdir(parents=True, exist_ok=True)  # noqa: ASYNC240 (once)
             server = await ForkServer.start(str(log_path(out, "forkserver")))
-        for name, hosted in agent_hosts(natural_sorted(x.id for x in sc.uavs), agents_per_process).items():
+        for name, hosted in hosts.items():
             fields = {"scenario": str(scenario_path), "run_id": run_id, "mode": mode, "watch_launcher": True,
-                      "zenoh_config": zenoh_config, "connect": endpoint, "id": hosted}
+                      "zenoh_config": plan.config(name), "connect": plan.connect, "id": hosted}
             if server is not None:
                 procs[name] = await server.fork(name, fields, str(log_path(out, name)))
             else:
                 procs[name] = await spawn(out, name, _agent_argv(fields))
-        conf = make_config("client", connect=[endpoint], connect_timeout_ms=CONNECT_TIMEOUT_MS)
-        live = LiveSwarm(sc, out, run_id, endpoint, await ZenohBus.open_async(conf), procs)
+        conf = make_config("client", [plan.connect], config_file=plan.config("launcher"),
+                           connect_timeout_ms=CONNECT_TIMEOUT_MS)
+        live = LiveSwarm(sc, out, run_id, plan.connect, await ZenohBus.open_async(conf), procs)
         token = live.bus.declare_token(keys.alive(run_id, "launcher"))
-        log.info("swarm %s: world at %s, %d processes, logs in %s", run_id, endpoint, len(procs), out / "logs")
+        log.info("swarm %s: world at %s%s, %d processes, logs in %s", run_id, plan.listen,
+                 " (mutual TLS, access control)" if plan.secure else "", len(procs), out / "logs")
         yield live
         token.undeclare()
     finally:

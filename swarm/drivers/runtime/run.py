@@ -10,9 +10,9 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
-from swarm.bus.zenoh_bus import ZenohBus, make_config
+from swarm.bus.zenoh_bus import SessionError, ZenohBus, listen_endpoints, make_config
 from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
 from swarm.drivers.runtime.common import CONNECT_TIMEOUT_MS, install_stop_signals
@@ -48,14 +48,14 @@ class ProgressLine:
 
 
 async def run_zenoh(
-    sc: Scenario, out: Path, mode: TimeMode, zenoh_config: str | None, agents_per_process: int = 1
+    sc: Scenario, out: Path, mode: TimeMode, zenoh_config: str | None, agents_per_process: int = 1, secure: bool = False
 ) -> dict[str, Any] | None:
     """Run a swarm of processes; the summary, or None if a process failed."""
     stop = asyncio.Event()
     install_stop_signals(stop)
     line = ProgressLine(sc.mission.steps)
     try:
-        async with open_swarm(sc, out, mode, zenoh_config, agents_per_process) as live:
+        async with open_swarm(sc, out, mode, zenoh_config, agents_per_process, secure) as live:
             finished = asyncio.create_task(live.wait_finished(float("inf"), line))
             stopped = asyncio.create_task(stop.wait())
             await asyncio.wait({finished, stopped}, return_when=asyncio.FIRST_COMPLETED)
@@ -107,9 +107,14 @@ async def _serve_child(kind: str, args: argparse.Namespace, sc: Scenario) -> int
             return 2
     connect = [args.connect] if args.connect else []
     listen = [args.listen] if getattr(args, "listen", None) else []
-    mode = "router" if listen else "client"
+    mode = "router" if listen else None  # without --listen: the file's mode, or a client
     conf = make_config(mode, connect, listen, args.zenoh_config, CONNECT_TIMEOUT_MS if connect else None)
-    bus = await ZenohBus.open_async(conf)
+    try:
+        bus = await ZenohBus.open_async(conf)
+    except SessionError as e:  # no router there, or refused (TLS)
+        where = f"connect {connect[0]}" if connect else f"listen {listen[0]}" if listen else args.zenoh_config
+        log.error("could not open a Zenoh session (%s): %s", where, str(e).split(" at /")[0])
+        return 1
     log.info("%s: session open, %.2f s of CPU since the interpreter started", kind, time.process_time())
     try:
         if kind == "world":
@@ -120,12 +125,23 @@ async def _serve_child(kind: str, args: argparse.Namespace, sc: Scenario) -> int
         await bus.aclose()
 
 
-async def serve_router(listen: str, zenoh_config: str | None) -> int:
-    """A Zenoh router until SIGINT or SIGTERM."""
+DEFAULT_ROUTER_LISTEN = "tcp/127.0.0.1:7447"  # without --listen and without a config file
+
+
+async def serve_router(listen: str | None, zenoh_config: str | None, connect: Sequence[str] = ()) -> int:
+    """A Zenoh router until SIGINT or SIGTERM, linked to the routers at
+    ``connect``; ``--listen`` and ``--connect``, when given, win over the
+    config file's endpoints."""
     stop = asyncio.Event()
     install_stop_signals(stop)
-    bus = ZenohBus.open(make_config("router", listen=[listen], config_file=zenoh_config))
-    log.info("router listening on %s", listen)
+    given = [listen] if listen else ([] if zenoh_config else [DEFAULT_ROUTER_LISTEN])
+    conf = make_config("router", connect, given, zenoh_config)
+    try:
+        bus = ZenohBus.open(conf)
+    except SessionError as e:
+        log.error("could not start the router: %s", str(e).split(" at /")[0])
+        return 1
+    log.info("router listening on %s", ", ".join(listen_endpoints(conf)) or "zenoh's default endpoints")
     try:
         await stop.wait()
     finally:

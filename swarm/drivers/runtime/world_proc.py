@@ -23,16 +23,20 @@ import numpy as np
 
 from netem.model import LinkCounters
 from swarm.bus.base import Bus, Overflow
+from swarm.config import loader as scn
 from swarm.config.ids import natural_sorted
 from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
 from swarm.core.camera import footprint_polygon
 from swarm.drivers.radio import counters_from_wire
 from swarm.drivers.runtime.common import (
+    HINT_AFTER_S,
     STARTUP_TIMEOUT_S,
     STEP_TIMEOUT_S,
     BadInput,
     Membership,
+    Refused,
+    RunCheck,
     install_stop_signals,
     max_rss_mib,
     wait_for,
@@ -45,6 +49,7 @@ from swarm.world.side import Settled, WorldSide
 log = logging.getLogger(__name__)
 PROGRESS_EVERY_S = 0.05  # the launcher's progress line and test conditions need no more
 FINAL_TIMEOUT_S = 10.0  # for the final maps: a swarm of processes on a loaded machine takes seconds
+REFUSAL_LINGER_S = 0.5
 DONE = "done"  # the reason of the world's own stop message
 
 
@@ -68,6 +73,7 @@ class WorldProcess:
         self.final_sub = bus.subscribe(keys.all_of(run_id, "final"), 256, Overflow.DROP_NEWEST, n)
         self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
         self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))
+        self.check = RunCheck(bus, run_id, ["world"], scn.digest(sc), "*", n)
         self.runtime: dict[str, Any] = {}
         self._rt_start: tuple[float, int] | None = None  # realtime: (loop time, step) of the first tick
         self.tick_lateness_ms: list[float] = []
@@ -106,12 +112,7 @@ class WorldProcess:
     async def serve(self) -> None:
         token = self.bus.declare_token(keys.alive(self.run, "world"))
         try:
-            await wait_for(
-                self.notify,
-                self._everyone_here,
-                STARTUP_TIMEOUT_S,
-                lambda: f"{sorted(self._expected() - self.members.alive)} to come alive",
-            )
+            await self._await_everyone()
             self.runtime["startup_s"] = time.time() - self.t0_wall_s if self.t0_wall_s else None
             log.info("all %d agents alive: stepping (%s)", len(self.uavs), self.mode)  # tests wait for this line
             started = time.perf_counter()
@@ -127,6 +128,22 @@ class WorldProcess:
             self._write(wall_s)
         finally:
             token.undeclare()
+            self.check.close()
+
+    async def _await_everyone(self) -> None:
+        """Until every agent is alive, running this scenario (one that runs
+        another is refused, and the run with it: exit status 2)."""
+        missing = lambda: sorted(self._expected() - self.members.alive)  # noqa: E731
+        hint = asyncio.get_running_loop().call_later(HINT_AFTER_S, lambda: log.warning("%s", self.check.hint(
+            ", ".join(missing()))))
+        try:
+            await wait_for(self.notify, self._everyone_here, STARTUP_TIMEOUT_S, lambda: f"{missing()} to come alive")
+        except Refused as e:
+            self.bus.put(keys.ctl(self.run), wire.encode_ctl(CtlMessage("stop", 0, f"refused: {e}")))
+            await asyncio.sleep(REFUSAL_LINGER_S)  # a session closed at once may drop what it has just put
+            raise
+        finally:
+            hint.cancel()
 
     def _expected(self) -> set[str]:
         """Who must be alive before step 0: every agent, and the launcher that started us."""
@@ -134,6 +151,7 @@ class WorldProcess:
 
     def _everyone_here(self) -> bool:
         self._pump(-1)
+        self.check.check(set(self.uavs))
         return self._expected() <= self.members.alive or self.stop.is_set()
 
     def _publish_obs(self) -> dict[str, Any]:
@@ -321,6 +339,9 @@ async def run_world(
     install_stop_signals(world.stop)
     try:
         await world.serve()
+    except Refused as e:
+        log.error("world: refusing the run: %s", e)
+        return 2
     except RuntimeError as e:
         log.error("world: %s", e)
         return 1
