@@ -3,7 +3,9 @@
 Left: the mission area, flying zone and search areas, UAV trails, current
 footprints, true targets and their estimates with 3-sigma circles. Right:
 every UAV's probability map in a gray colormap (0 black, 0.5 gray, 1 white),
-titled with its id and mode.
+titled with its id and mode; of a swarm of more than ``MAPS_SHOWN``, the
+maps of ``MAPS_SHOWN`` UAVs spread over it in natural order (each map panel
+costs about 0.15 s to draw: 64 of them took half a minute a run).
 """
 
 from __future__ import annotations
@@ -22,6 +24,17 @@ from swarm.config.ids import natural_sorted  # noqa: E402
 from swarm.config.types import Scenario  # noqa: E402
 
 UAV_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
+MAPS_SHOWN = 8
+
+
+def shown_maps(ids: Iterable[str]) -> list[str]:
+    """The UAVs whose maps a figure draws: all, or ``MAPS_SHOWN`` evenly
+    spread over the natural order, the first and the last among them."""
+    ordered = natural_sorted(ids)
+    if len(ordered) <= MAPS_SHOWN:
+        return ordered
+    picks = np.linspace(0, len(ordered) - 1, MAPS_SHOWN).round().astype(int)
+    return [ordered[i] for i in picks]
 
 
 def draw_mission(
@@ -32,7 +45,7 @@ def draw_mission(
     footprints: Mapping[str, np.ndarray],
 ) -> None:
     """Write the figure to ``path`` (atomically: a temporary file, then rename)."""
-    ids = natural_sorted(maps)
+    ids = shown_maps(maps)
     n_maps = len(ids)
     ncols = 1 + min(n_maps, 2)
     nrows = max(1, int(np.ceil(n_maps / 2)))
@@ -43,7 +56,8 @@ def draw_mission(
     _draw_trails(ax, rows, colours, footprints)
     _draw_targets(ax, rows)
     last: Mapping[str, Any] = rows[-1] if rows else {"t_s": 0.0, "agents": {}}
-    ax.set_title(f"{scenario.name}: t = {last['t_s']:.1f} s")
+    some = f" (maps of {n_maps} of {len(maps)} UAVs)" if n_maps < len(maps) else ""
+    ax.set_title(f"{scenario.name}: t = {last['t_s']:.1f} s{some}")
     for i, uid in enumerate(ids):
         col = 1 + i % 2 + (i // 2) * ncols
         _draw_map(fig.add_subplot(nrows, ncols, col + 1), scenario, uid, maps[uid], last["agents"].get(uid, {}))
@@ -83,7 +97,7 @@ def _draw_trails(ax: Any, rows: list[dict[str, Any]], colours: dict[str, str], f
     for uid, colour in colours.items():
         trail = np.array([r["uavs"][uid][:2] for r in rows if uid in r["uavs"]]).reshape(-1, 2)
         if len(trail):
-            ax.plot(trail[:, 0], trail[:, 1], color=colour, lw=1.0, label=uid)
+            ax.plot(trail[:, 0], trail[:, 1], color=colour, lw=1.0, label=uid if len(colours) <= MAPS_SHOWN else None)
             ax.plot(*trail[-1], marker="^", color=colour, ms=8)
         poly = footprints.get(uid)
         if poly is not None and len(poly) >= 3:

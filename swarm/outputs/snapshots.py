@@ -58,15 +58,16 @@ def draw_snapshots(
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize
 
-    from swarm.outputs.figures import uav_colours
+    from swarm.outputs.figures import shown_maps, uav_colours
 
-    ids = natural_sorted({u for s in snapshots for u in (*s.maps, *s.uavs)})
-    colours = uav_colours(ids)
+    every = natural_sorted({u for s in snapshots for u in (*s.maps, *s.uavs)})
+    colours = uav_colours(every)
+    ids = shown_maps(every)
     ncols, nrows = max(1, len(snapshots)), 1 + len(ids)
     bx, by = sc.mission.size_m
     map_h_in = (PANEL_W_IN - AXIS_IN) * by / bx
     width_in = PANEL_W_IN * ncols + 1.0
-    title = _title(sc, dropped, width_in)
+    title = _title(sc, dropped, width_in, f" Maps of {len(ids)} of the {len(every)} UAVs." if len(ids) < len(every) else "")
     heights_in = [map_h_in + MISSION_EXTRA_IN] + [map_h_in + MAP_EXTRA_IN] * len(ids)
     header_in = TITLE_LINE_IN * (title.count("\n") + 1) + LEGEND_IN
     fig, axes = plt.subplots(nrows, ncols, figsize=(width_in, sum(heights_in) + header_in), squeeze=False,
@@ -92,10 +93,10 @@ def draw_snapshots(
     os.replace(tmp, path)
 
 
-def _title(sc: Scenario, dropped: Sequence[str], width_in: float) -> str:
+def _title(sc: Scenario, dropped: Sequence[str], width_in: float, some: str = "") -> str:
     every = sc.metrics.every_steps
     lines = [f"{sc.name} (seed {sc.seed}): snapshots at the first detection of a target, at each mode switch "
-             f"of a UAV, and at the end.",
+             f"of a UAV, and at the end.{some}",
              f"The maps reach the recorder every {every} steps ({every * sc.mission.dt_s:g} s): an event's "
              f"column is at the first such step at or after it."]
     if dropped:
@@ -117,14 +118,14 @@ def _column_title(snap: SnapshotView) -> str:
 def _draw_mission(ax: Any, sc: Scenario, rows: list[dict[str, Any]], snap: SnapshotView, colours: dict[str, str]) -> None:
     from matplotlib.patches import Polygon
 
-    from swarm.outputs.figures import draw_area
+    from swarm.outputs.figures import MAPS_SHOWN, draw_area
 
     draw_area(ax, sc)
     upto = [r for r in rows if r["step"] <= snap.step]
     for uid, colour in colours.items():
         trail = np.array([r["uavs"][uid][:2] for r in upto if uid in r["uavs"]]).reshape(-1, 2)
         if len(trail):
-            ax.plot(trail[:, 0], trail[:, 1], color=colour, lw=0.9, label=uid)
+            ax.plot(trail[:, 0], trail[:, 1], color=colour, lw=0.9, label=uid if len(colours) <= MAPS_SHOWN else None)
         if uid in snap.uavs:
             ax.plot(*snap.uavs[uid][:2], marker="^", color=colour, ms=6)
         poly = snap.footprints.get(uid)
