@@ -75,15 +75,20 @@ def test_a_wrong_run_id_is_named(zenoh_router: RouterProcess, tmp_path: Path) ->
     sc.write_text(scn.to_toml(scn.load(None, [])))
     logs = {n: tmp_path / f"{n}.log" for n in ("world", "uav-1")}
     procs = {
-        "world": _start(["world", str(sc), "--connect", zenoh_router.endpoint, "--run-id", "mission-7"], logs["world"]),
+        "world": _start(["world", str(sc), "--connect", zenoh_router.endpoint, "--run-id", "mission-7",
+                         "--out", str(tmp_path / "run")], logs["world"]),
         "uav-1": _start(["agent", str(sc), "--id", "uav-1", "--connect", zenoh_router.endpoint, "--run-id", "mission-8"],
                         logs["uav-1"]),
     }
     try:
         _until(lambda: "a wrong --run-id?" in logs["uav-1"].read_text() and "a wrong --run-id?" in logs["world"].read_text(),
                procs, logs, "both hints")
+        for p in procs.values():
+            p.terminate()  # a process waiting at start-up stops at once on SIGTERM
+        _until(lambda: all(p.poll() is not None for p in procs.values()), procs, logs, "both to stop on SIGTERM")
     finally:
         _end(procs)
+    assert "stopped before step 0, waiting for ['uav-1', 'uav-2']" in logs["world"].read_text()
     assert "waiting for the world of run mission-8; this router has run mission-7: world" in logs["uav-1"].read_text()
     assert "of run mission-7; this router has run mission-8: uav-1 (a wrong --run-id?)" in logs["world"].read_text()
 

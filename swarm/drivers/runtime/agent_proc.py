@@ -262,6 +262,9 @@ class Agent:
             self.members.update()
             return "world" in self.members.dead
 
+        if not self.world_seen:  # no world to take the final map
+            return
+
         try:
             await wait_for(self.notify, world_gone, FINAL_LINGER_S, lambda: "the world to leave")
         except RuntimeFailure:
@@ -405,7 +408,7 @@ async def run_agents(
     agents = [Agent(sc, u, run_id, bus, mode, watch_launcher, model, shared, hub, digest) for u in uav_ids]
     stop = asyncio.Event()
     install_stop_signals(stop)
-    relay = asyncio.create_task(_relay_stop(stop, [a.stop for a in agents]))
+    relay = asyncio.create_task(_relay_stop(stop, agents))
     try:
         codes = await asyncio.gather(*(_serve(a) for a in agents))
     finally:
@@ -414,10 +417,11 @@ async def run_agents(
     return max(codes)
 
 
-async def _relay_stop(stop: asyncio.Event, stops: list[asyncio.Event]) -> None:
+async def _relay_stop(stop: asyncio.Event, agents: list[Agent]) -> None:
     await stop.wait()
-    for s in stops:
-        s.set()
+    for a in agents:
+        a.stop.set()
+        a.notify.set()  # a waiting agent wakes to see it
 
 
 async def _serve(agent: Agent) -> int:

@@ -188,8 +188,15 @@ async def wait_for(
             pass
 
 
-def install_stop_signals(stop: asyncio.Event) -> None:
-    """SIGINT and SIGTERM set ``stop`` instead of raising in the middle of a step."""
+def install_stop_signals(stop: asyncio.Event, notify: asyncio.Event | None = None) -> None:
+    """SIGINT and SIGTERM set ``stop`` instead of raising in the middle of a
+    step, and wake whoever waits on ``notify`` to see it."""
     loop = asyncio.get_running_loop()
+
+    def on_signal() -> None:
+        stop.set()
+        if notify is not None:
+            notify.set()
+
     for sig in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(sig, stop.set)
+        loop.add_signal_handler(sig, on_signal)

@@ -114,7 +114,10 @@ class WorldProcess:
         try:
             await self._await_everyone()
             self.runtime["startup_s"] = time.time() - self.t0_wall_s if self.t0_wall_s else None
-            log.info("all %d agents alive: stepping (%s)", len(self.uavs), self.mode)  # tests wait for this line
+            if self.stop.is_set():
+                log.info("stopped before step 0, waiting for %s", sorted(self._expected() - self.members.alive))
+            else:
+                log.info("all %d agents alive: stepping (%s)", len(self.uavs), self.mode)  # tests wait for this line
             started = time.perf_counter()
             if self.mode == "lockstep":
                 await self._lockstep()
@@ -268,9 +271,11 @@ class WorldProcess:
         liveliness token may vanish before its final message arrives, so
         only the timeout ends the wait for one that never sends it."""
 
+        seen = self.members.alive | self.members.dead  # one never seen (a stop before step 0) sends nothing
+
         def ready() -> bool:
             self._pump(self.side.step)
-            return all(u in self.finals for u in self._alive_uavs())
+            return all(u in self.finals for u in self._alive_uavs() if u in seen)
 
         try:
             await wait_for(self.notify, ready, FINAL_TIMEOUT_S, lambda: "the agents' final maps")
@@ -336,7 +341,7 @@ async def run_world(
     sc: Scenario, run_id: str, bus: Bus, mode: TimeMode, out: Path, t0_wall_s: float = 0.0, watch_launcher: bool = False
 ) -> int:
     world = WorldProcess(sc, run_id, bus, mode, out, t0_wall_s, watch_launcher)
-    install_stop_signals(world.stop)
+    install_stop_signals(world.stop, world.notify)
     try:
         await world.serve()
     except Refused as e:
