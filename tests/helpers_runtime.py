@@ -110,8 +110,13 @@ class Injector:
         for p in receivers(kind, self.agents, name):
             self.expected[p][f"{kind}/{cause}"] += 1
 
+    SEMANTIC = {"ahead", "stranger", "shape", "outside", "replayed"}  # well-formed, but nonsense in the run
+
     @classmethod
     def _check(cls, kind: str, key: str, payload: bytes, cause: str) -> None:
+        if cause in cls.SEMANTIC:
+            wire.decode(kind, payload)  # it decodes: only what it says cannot be
+            return
         if cause == "spoofed":
             msg = wire.decode(kind, payload)  # valid: only the name it claims is wrong
             assert cls.CLAIMED[kind](msg) != keys.last_segment(key), key

@@ -55,7 +55,7 @@ from swarm.drivers.runtime.common import (
     max_rss_mib,
     wait_for,
 )
-from swarm.protocol import keys, wire
+from swarm.protocol import checks, keys, wire
 from swarm.protocol.messages import CmdMessage, FinalMessage, Hello, ObsMessage, report_of
 from swarm.protocol.records import RadioBundle
 
@@ -156,6 +156,7 @@ class Agent:
         self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
         self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))
         self.check = RunCheck(bus, run_id, [uav_id], digest or scn.digest(sc), "world", n)
+        self.facts = checks.RunFacts.of(sc)  # what a message must make sense of
         self.world_seen = False
         self.refused: str | None = None  # why the world refused this agent
 
@@ -165,6 +166,8 @@ class Agent:
         self.members.update()
         for s in self.ctl_sub.drain():
             msg = self.bad.decode("ctl", s)
+            if msg is not None and not self.bad.sane("ctl", checks.check_ctl, msg, self.facts):
+                continue
             if msg is not None and msg.op == "stop":
                 log.info("stop at step %d: %s", msg.step, msg.reason)
                 self.stop_step = msg.step if msg.reason == "done" else None
@@ -189,12 +192,26 @@ class Agent:
             if got is None:
                 continue
             bundle, sent_wall_s = got
+            if not self._sane(bundle):
+                continue
             self.greeted.add(bundle.sender)
             if sent_wall_s > 0:
                 self.latency_ms.append((now - sent_wall_s) * 1e3)
-            self.held[bundle.sender] = max(self.held.get(bundle.sender, -1), bundle.step)
+            self.held[bundle.sender] = bundle.step
             self.unfiled.append((bundle, sent_wall_s))
         self._file()
+
+    def _sane(self, bundle: RadioBundle) -> bool:
+        """A bundle this run can have sent, newer than its sender's last (a
+        peer sends one bundle a step, in order: an older or equal step is a
+        replay or a duplicate)."""
+        if not self.bad.sane("radio", checks.check_bundle, bundle, self.facts, max(self.step, 0)):
+            return False
+        last = self.held.get(bundle.sender, -1)
+        if bundle.step <= last:
+            self.bad.drop("radio", "replayed", f"{bundle.sender} step {bundle.step} after step {last}")
+            return False
+        return True
 
     def _file(self) -> None:
         """Hand heard bundles to netem once this UAV's own position at their step is known."""
@@ -215,6 +232,8 @@ class Agent:
                 continue
             if msg.step <= self.step:
                 self.bad.drop("obs", "stale", f"step {msg.step} after {self.step}")
+                continue
+            if not self.bad.sane("obs", checks.check_obs, msg, self.facts, max(self.step, 0)):
                 continue
             return msg
         return None

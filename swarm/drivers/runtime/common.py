@@ -72,6 +72,17 @@ class BadInput:
 
     shared: SharedDecodes | None = None  # agents hosted in one process decode each radio payload once
 
+    def sane(self, kind: str, check: Callable[..., None], *args: Any) -> bool:
+        """``check(*args)``, a semantic check of a decoded message
+        (:mod:`swarm.protocol.checks`); one that fails is counted and dropped
+        like a malformed payload."""
+        try:
+            check(*args)
+        except wire.WireError as e:
+            self.drop(kind, e.cause, e.detail)
+            return False
+        return True
+
     def decode(self, kind: wire.Kind, sample: Sample, claimed: Callable[[Any], str] | None = None) -> Any | None:
         """The decoded message, or None (counted) if it is bad or if the name it
         claims is not the one its key ends with."""

@@ -42,7 +42,7 @@ from swarm.drivers.runtime.common import (
     wait_for,
 )
 from swarm.outputs.run_folder import write_run
-from swarm.protocol import keys, wire
+from swarm.protocol import checks, keys, wire
 from swarm.protocol.messages import CmdMessage, CtlMessage, FinalMessage, ObsMessage
 from swarm.world.side import Settled, WorldSide
 
@@ -74,6 +74,7 @@ class WorldProcess:
         self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
         self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))
         self.check = RunCheck(bus, run_id, ["world"], scn.digest(sc), "*", n)
+        self.facts = checks.RunFacts.of(sc)  # what a message must make sense of
         self.runtime: dict[str, Any] = {}
         self._rt_start: tuple[float, int] | None = None  # realtime: (loop time, step) of the first tick
         self.tick_lateness_ms: list[float] = []
@@ -88,13 +89,15 @@ class WorldProcess:
             self.stop.set()
         for s in self.ctl_sub.drain():
             msg = self.bad.decode("ctl", s)
+            if msg is not None and not self.bad.sane("ctl", checks.check_ctl, msg, self.facts):
+                continue
             if msg is not None and msg.op == "stop" and msg.reason != DONE and not self.stop.is_set():
                 log.info("asked to stop: %s", msg.reason)
                 self.interrupted = True
                 self.stop.set()
         for s in self.cmd_sub.drain():
             msg = self.bad.decode("cmd", s, claimed=lambda m: m.command.uav)
-            if msg is None:
+            if msg is None or not self.bad.sane("cmd", checks.check_cmd, msg, self.facts, max(step, 0)):
                 continue
             uid, k = msg.command.uav, msg.command.step
             if self.mode == "lockstep" and k != step:
@@ -105,7 +108,7 @@ class WorldProcess:
                 self.cmds[uid] = msg
         for s in self.final_sub.drain():
             msg = self.bad.decode("final", s, claimed=lambda m: m.uav)
-            if msg is not None:
+            if msg is not None and self.bad.sane("final", checks.check_final, msg, self.facts, self.side.step):
                 self.finals[msg.uav] = msg
 
     # --- the loop --------------------------------------------------------------
