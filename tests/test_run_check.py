@@ -4,6 +4,7 @@ with a wrong run id says which runs the router has."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import time
@@ -115,3 +116,25 @@ def test_agents_stop_soon_after_the_world_dies(zenoh_router: RouterProcess, tmp_
         _end(procs)
     assert took_s < ORPHAN_EXIT_S, f"the agents took {took_s:.1f} s"
     assert all("the world is gone: stopping" in logs[u].read_text() for u in ("uav-1", "uav-2"))
+
+
+def test_a_second_process_with_the_same_uav_id_is_refused(zenoh_router: RouterProcess, tmp_path: Path) -> None:
+    sc = tmp_path / "scenario.toml"
+    sc.write_text(scn.to_toml(scn.load(None, ["mission.duration_s=600"])))
+    common = ["--connect", zenoh_router.endpoint, "--run-id", "twice"]
+    logs = {n: tmp_path / f"{n}.log" for n in ("world", "uav-1", "uav-2", "uav-2-again")}
+    procs = {"world": _start(["world", str(sc), *common, "--out", str(tmp_path / "run")], logs["world"])}
+    procs |= {u: _start(["agent", str(sc), "--id", u, *common], logs[u]) for u in ("uav-1", "uav-2")}
+    try:
+        _until(lambda: "stepping" in logs["world"].read_text(), procs, logs, "the mission to begin")
+        procs["uav-2-again"] = _start(["agent", str(sc), "--id", "uav-2", *common], logs["uav-2-again"])
+        _until(lambda: procs["uav-2-again"].poll() is not None, procs, logs, "the second uav-2 to exit")
+        assert procs["world"].poll() is None, "the run was over before the second uav-2 came"
+        _until(lambda: all(p.poll() is not None for p in procs.values()), procs, logs, "the run to end")
+    finally:
+        _end(procs)
+    codes = {n: p.returncode for n, p in procs.items()}
+    assert codes == {"world": 0, "uav-1": 0, "uav-2": 0, "uav-2-again": 2}, codes
+    assert "uav-2 of run twice is alive already" in logs["uav-2-again"].read_text()
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["bad_input"] == {} and summary["died"] == []  # it put nothing on the run's keys

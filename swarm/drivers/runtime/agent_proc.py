@@ -158,7 +158,7 @@ class Agent:
         self.check = RunCheck(bus, run_id, [uav_id], digest or scn.digest(sc), "world", n)
         self.facts = checks.RunFacts.of(sc)  # what a message must make sense of
         self.world_seen = False
-        self.refused: str | None = None  # why the world refused this agent
+        self.refused: str | None = None  # why this agent cannot join the run
 
     # --- inbound -------------------------------------------------------------
     def _pump(self) -> None:
@@ -173,7 +173,7 @@ class Agent:
                 self.stop_step = msg.step if msg.reason == "done" else None
                 self.stop.set()
                 if msg.reason.startswith(f"refused: {self.id} "):  # the world refused this very agent
-                    self.refused = msg.reason
+                    self.refused = f"the world {msg.reason}"
         if self.watch_launcher and LAUNCHER in self.members.dead:
             log.warning("the launcher is gone: stopping")
             self.stop.set()
@@ -303,6 +303,10 @@ class Agent:
         while self.step < 0 and not self.stop.is_set():
             self.bus.put(keys.radio(self.run, self.id), hello)
             self._pump()
+            if self.token is None and self.id in self.members.alive:  # another process speaks as this UAV
+                self.refused = f"{self.id} of run {self.run} is alive already (another process with --id {self.id})"
+                self.notify.set()
+                return
             if self.token is None and peers <= self.greeted | self.members.dead:
                 self.token = self.bus.declare_token(keys.alive(self.run, self.id))
                 log.info("heard every peer: alive")
@@ -336,7 +340,9 @@ class Agent:
             if self.step < 0:
                 self.check.check({"world"})
                 if self.refused:
-                    raise Refused(f"the world {self.refused}")
+                    raise Refused(self.refused)
+                if self.token is None:  # not alive in the run yet: no observation is for this process
+                    return self.stop.is_set()
             box[0] = box[0] or self._next_obs()
             if box[0] is None:
                 self._prepare()
