@@ -14,7 +14,9 @@
     swarm agent --id UAV SCENARIO --connect ENDPOINT [--run-id ID]
 
 Exit status: 0 done, 1 the run (or a run of the sweep) failed, 2 bad input
-(scenario, sweep file or arguments), 130 interrupted.
+(scenario, sweep file or arguments, an output folder that cannot be written,
+a map too big for this machine's memory or, over Zenoh, for the wire: all
+checked before the first step, see swarm.drivers.preflight), 130 interrupted.
 """
 
 from __future__ import annotations
@@ -138,14 +140,33 @@ def _load(args: argparse.Namespace) -> Scenario:
     return scn.load(args.scenario, overrides)
 
 
+def _refusal(args: argparse.Namespace, sc: Scenario, out: Path) -> str | None:
+    """Why ``swarm run`` cannot start with these arguments (None if it can), checked
+    before the first step; a grid that the machine or the wire cannot take raises
+    ScenarioError."""
+    from swarm.drivers.preflight import InputError, check_run, check_zenoh_config
+
+    try:
+        if args.runner == "inproc" and args.mode != "lockstep":
+            raise InputError(f"--mode {args.mode}", "--runner inproc runs in lockstep only")
+        if args.runner == "zenoh" and args.zenoh_config:
+            check_zenoh_config(args.zenoh_config)
+        check_run(sc, args.runner, out)
+    except InputError as e:
+        return str(e)
+    return None
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from swarm.outputs.run_folder import default_run_dir, result_paragraph
 
     sc = _load(args)
     out = Path(args.out) if args.out else default_run_dir(sc)
+    refusal = _refusal(args, sc, out)
+    if refusal is not None:
+        print(f"swarm: {refusal}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     if args.runner == "inproc":
-        if args.mode != "lockstep":
-            raise SystemExit("swarm: --runner inproc runs in lockstep only")
         summary = _run_inproc(sc, out)
     else:
         from swarm.drivers.runtime.run import run_zenoh

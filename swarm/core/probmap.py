@@ -26,6 +26,7 @@ from . import kernels
 from .grid import Grid
 
 UNKNOWN = 0.5
+MAP_DTYPE = np.dtype(np.float64)  # a map's cells (what a run's memory is counted in: swarm.drivers.preflight)
 # Relative slack on R_sp when comparing it with cell distances, so that
 # V_max * Ts rounding (e.g. 2.9999999999999996 for 3) does not drop a ring.
 REL_TOL = 1e-9
@@ -79,11 +80,11 @@ class Propagation:
 
 def new_map(grid: Grid) -> np.ndarray:
     """A map of ``grid.shape`` where every cell is unknown (0.5)."""
-    return np.full(grid.shape, UNKNOWN, dtype=np.float64)
+    return np.full(grid.shape, UNKNOWN, dtype=MAP_DTYPE)
 
 
 def _check_map(q: np.ndarray) -> None:
-    if q.dtype != np.float64 or q.ndim != 2 or not q.flags.c_contiguous:
+    if q.dtype != MAP_DTYPE or q.ndim != 2 or not q.flags.c_contiguous:
         raise ValueError("the map must be a 2-D C-contiguous float64 array")
 
 

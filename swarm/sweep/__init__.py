@@ -24,9 +24,10 @@ Keys are scenario key paths as ``--set`` takes them (``"uavs[1].altitude_m"``),
 quoted, or as nested TOML tables; values are TOML values. Each run's scenario
 is the base (the default, with the ``base`` file merged over it), then
 ``[set]``, then the point's values, then the seed. Everything is checked
-before the first run (:mod:`swarm.sweep.spec`, :mod:`swarm.sweep.jobs`): the
-file's keys, its lists and seeds, and every run's scenario through
-``from_dict``; a problem raises :class:`SweepError` naming the file and key.
+before the first run (:mod:`swarm.sweep.spec`, :mod:`swarm.sweep.jobs`,
+:mod:`swarm.drivers.preflight`): the file's keys, its lists and seeds, every
+run's scenario through ``from_dict`` and its grid (memory, wire), then the
+folder; a problem raises :class:`SweepError` naming the file and key.
 
 ``swarm sweep SWEEP.toml [--out DIR] [--jobs N] [--runner inproc|zenoh]
 [--scheduler ADDRESS]`` writes, in ``DIR`` (default ``sweeps/<name>``):

@@ -18,9 +18,10 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from swarm.config.vocab import Runner
+from swarm.drivers.preflight import InputError, available_bytes, ensure_writable
 from swarm.outputs.run_folder import write_json_atomic
 from swarm.sweep.backends import run_dask, run_local
-from swarm.sweep.jobs import Job, build_jobs
+from swarm.sweep.jobs import Job, build_jobs, check_grids
 from swarm.sweep.progress import Progress
 from swarm.sweep.results import write_results
 from swarm.sweep.spec import Sweep, SweepError, load_sweep
@@ -94,12 +95,21 @@ def run_jobs(name: str, jobs: Sequence[Job], runs: Path, workers: int, scheduler
 
 
 def _checked(file: str, opts: Options) -> tuple[Sweep, Path, list[Job], int]:
+    """The sweep, its folder, its jobs and its workers, all checked before any run
+    starts: the file, every run's scenario and grid, then the folder (created)."""
     sweep = load_sweep(file)
     if opts.jobs is not None and opts.jobs < 1:
         raise SweepError(file, "--jobs", f"must be >= 1, got {opts.jobs}")
     out = Path(opts.out) if opts.out else Path("sweeps") / sweep.name
     jobs = build_jobs(sweep, opts.runner, out / RUNS, opts.execute)
-    return sweep, out, jobs, opts.jobs or default_jobs(opts.runner)
+    workers = opts.jobs or default_jobs(opts.runner)
+    # on a cluster the runs hold the workers' memory, not this machine's
+    check_grids(sweep, jobs, None if opts.scheduler else available_bytes(), max(1, min(workers, len(jobs))))
+    try:
+        ensure_writable(out / RUNS)
+    except InputError as exc:
+        raise SweepError(file, "--out", f"{out / RUNS}: {exc.message}") from None
+    return sweep, out, jobs, workers
 
 
 def run_sweep(file: str | Path, opts: Options = Options()) -> Outcome:

@@ -1,7 +1,9 @@
 """A sweep's runs: one :class:`Job` per (point, seed), each with its key.
 
 Every job's scenario is built here with ``from_dict``, so an unknown key or
-an out-of-range value in any point fails before the first run starts.
+an out-of-range value in any point fails before the first run starts, and so
+does a grid that this machine's memory or, over Zenoh, the wire cannot take
+(:func:`check_grids`).
 
 A run's key is the blake2b hash (8 bytes, hex) of the resolved scenario's TOML
 (``to_toml``, which includes the seed) and the runner, plus the ``execute``
@@ -17,12 +19,13 @@ import hashlib
 import importlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from swarm.config import loader as scn
 from swarm.config.schema import ScenarioError
 from swarm.config.types import Scenario
 from swarm.config.vocab import RUNNERS, Runner
+from swarm.drivers.preflight import check_grid
 from swarm.sweep.spec import Sweep, SweepError
 
 DEFAULT_EXECUTE: dict[Runner, str] = {
@@ -109,14 +112,28 @@ def build_jobs(sweep: Sweep, runner: Runner, runs: Path, execute: str | None = N
         except (ImportError, ValueError) as exc:
             raise SweepError(sweep.file, "--execute", str(exc)) from None
     base = _base_raw(sweep)
-    where = "grid" if "grid" in sweep.spec else "points"
     jobs: list[Job] = []
     for index, point in enumerate(sweep.points):
-        at = where if where == "grid" else f"points[{index}]"
         for seed in sweep.seeds:
             try:
                 sc = scn.from_dict(_apply(base, {**point, "seed": seed}))
             except ScenarioError as exc:
-                raise SweepError(sweep.file, at, f"point {describe(point)}: {exc}") from None
+                raise SweepError(sweep.file, _at(sweep, index), f"point {describe(point)}: {exc}") from None
             jobs.append(make_job(sc, index, point, runner, runs, execute))
     return jobs
+
+
+def _at(sweep: Sweep, index: int) -> str:
+    """Where in the sweep file the point ``index`` comes from."""
+    return "grid" if "grid" in sweep.spec else f"points[{index}]"
+
+
+def check_grids(sweep: Sweep, jobs: Sequence[Job], available: int | None, at_once: int) -> None:
+    """Every run's grid against ``available`` bytes (None: not checked), with
+    ``at_once`` runs like it at a time, and, over Zenoh, against the wire
+    (:func:`swarm.drivers.preflight.check_grid`); a SweepError names the first bad point."""
+    for job in jobs:
+        try:
+            check_grid(job.scenario, job.runner, available, at_once)
+        except ScenarioError as exc:
+            raise SweepError(sweep.file, _at(sweep, job.index), f"point {describe(job.point)}: {exc}") from None
