@@ -100,6 +100,7 @@ def _parser() -> argparse.ArgumentParser:
     world.add_argument("--out", help="run folder (default: runs/<time>-<name>-s<seed>)")
     world.add_argument("--listen", help="be the run's router, listening here (instead of --connect)")
     world.add_argument("--t0", type=float, default=0.0, help=argparse.SUPPRESS)
+    world.add_argument("--launcher-pid", type=int, help=argparse.SUPPRESS)  # with --watch-launcher
     agent = sub.add_parser("agent", help="run one UAV agent process")
     _add_scenario_args(agent, required=True)
     _add_zenoh_args(agent)

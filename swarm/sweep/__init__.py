@@ -42,8 +42,9 @@ folder; a problem raises :class:`SweepError` naming the file and key.
 Running the same command again skips the runs that are done (status ok),
 runs again the failed and missing ones, and rewrites the tables from the run
 files (:mod:`swarm.sweep.driver`). Runs go to a local pool of spawned
-processes (``--jobs``, default all cores in process, 1 over Zenoh) or, with
-``--scheduler``, to a Dask distributed cluster (:mod:`swarm.sweep.backends`).
+processes (``--jobs``, default all cores in process, 1 over Zenoh; they die
+with the sweep, :mod:`swarm.sweep.lifeline`) or, with ``--scheduler``, to a
+Dask distributed cluster (:mod:`swarm.sweep.backends`).
 
 ``--execute MODULE:FUNCTION`` runs ``FUNCTION(scenario, run_dir)`` (returning
 a summary dict) instead of the runner's mission: for custom experiments, and

@@ -8,7 +8,8 @@ it), so results and resuming are the same either way.
   "spawn" context, never fork (Zenoh hangs in a forked child; a fresh
   interpreter per worker also keeps runs independent of the parent's state).
   On an interrupt the queued runs are cancelled; running ones end with the
-  workers (Ctrl-C reaches them too).
+  workers (Ctrl-C reaches them too). A sweep killed outright (SIGKILL) takes
+  its workers with it (:mod:`swarm.sweep.lifeline`).
 - Dask: ``distributed.Client(address)``; every job is one task
   (``pure=False``: never taken from the cluster's cache). The workers need
   this package installed, in the same version. A task that the cluster loses
@@ -19,10 +20,12 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import os
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from typing import Any, Callable, Sequence
 
 from swarm.sweep.jobs import Job
+from swarm.sweep.lifeline import die_with_parent
 from swarm.sweep.runner import failed, run_one
 
 log = logging.getLogger(__name__)
@@ -41,7 +44,8 @@ def _collect(future: Any, job: Job) -> dict[str, Any]:
 def run_local(jobs: Sequence[Job], workers: int, on_record: OnRecord) -> None:
     """Run ``jobs`` on ``workers`` spawned processes (at most one per job)."""
     n = max(1, min(workers, len(jobs)))
-    pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=die_with_parent, initargs=(os.getpid(),))
     log.debug("local pool of %d spawned workers", n)
     try:
         futures: dict[Future[dict[str, Any]], Job] = {pool.submit(run_one, job): job for job in jobs}

@@ -405,7 +405,7 @@ async def run_agents(
     agents = [Agent(sc, u, run_id, bus, mode, watch_launcher, model, shared, hub, digest) for u in uav_ids]
     stop = asyncio.Event()
     install_stop_signals(stop)
-    relay = asyncio.create_task(_relay_stop(stop, [a.stop for a in agents]))
+    relay = asyncio.create_task(_relay_stop(stop, agents))
     try:
         codes = await asyncio.gather(*(_serve(a) for a in agents))
     finally:
@@ -414,10 +414,13 @@ async def run_agents(
     return max(codes)
 
 
-async def _relay_stop(stop: asyncio.Event, stops: list[asyncio.Event]) -> None:
+async def _relay_stop(stop: asyncio.Event, agents: list[Agent]) -> None:
+    """A stop signal stops every hosted agent, and wakes it: one waiting for a
+    message (at start-up, for the world) sees the stop at once."""
     await stop.wait()
-    for s in stops:
-        s.set()
+    for agent in agents:
+        agent.stop.set()
+        agent.notify.set()
 
 
 async def _serve(agent: Agent) -> int:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
 import resource
 import signal
 import sys
@@ -170,9 +171,10 @@ async def wait_for(
     ready: Callable[[], bool],
     timeout_s: float,
     what: Callable[[], str],
+    poll_s: float = math.inf,
 ) -> None:
-    """Call ``ready`` after every wake-up of ``notify`` until it holds; raise
-    RuntimeFailure naming ``what()`` is missing after ``timeout_s``."""
+    """Call ``ready`` after every wake-up of ``notify`` (and every ``poll_s``) until
+    it holds; raise RuntimeFailure naming ``what()`` is missing after ``timeout_s``."""
     loop = asyncio.get_running_loop()
     deadline = loop.time() + timeout_s
     while True:
@@ -183,7 +185,7 @@ async def wait_for(
         if left <= 0:
             raise RuntimeFailure(f"gave up after {timeout_s:.0f} s waiting for {what()}")
         try:
-            await asyncio.wait_for(notify.wait(), left)
+            await asyncio.wait_for(notify.wait(), min(left, poll_s))
         except TimeoutError:
             pass
 

@@ -17,7 +17,9 @@ connect, id); on stdout, ``{"name", "pid"}`` once started and ``{"name",
 "exit"}`` when it ends (a negative exit: killed by that signal, as
 ``asyncio.subprocess`` says it). The launcher's side is
 :mod:`swarm.drivers.runtime.forkserver_client`. The server leaves once its
-stdin is closed and every child has ended.
+stdin is closed and every child has ended: it ends those still running then
+(the launcher stops its agents before it closes stdin, so these are the
+orphans of a launcher that was killed).
 """
 
 from __future__ import annotations
@@ -30,10 +32,13 @@ import os
 import signal
 import sys
 import threading
+import time
 from typing import Any
 
 from swarm.config import loader
 from swarm.drivers.runtime.common import LOG_FORMAT
+
+ORPHAN_GRACE_S = 2.0  # for children still running once stdin is closed to end on SIGTERM
 
 
 # ------------------------------------------------------------------ the server
@@ -68,9 +73,13 @@ def _child(fields: dict[str, Any], log_path: str) -> None:
 
 
 def _say(lock: threading.Lock, msg: dict[str, Any]) -> None:
+    """One line to the launcher; none if it is gone (killed: its orphans are ended)."""
     with lock:
-        sys.stdout.write(json.dumps(msg) + "\n")
-        sys.stdout.flush()
+        try:
+            sys.stdout.write(json.dumps(msg) + "\n")
+            sys.stdout.flush()
+        except BrokenPipeError:
+            pass
 
 
 def serve() -> int:
@@ -108,8 +117,28 @@ def serve() -> int:
             names[pid] = str(req["name"])
         _say(lock, {"name": req["name"], "pid": pid})
     done.set()
+    _end_children(names, lock)
     reaper.join()
     return 0
+
+
+def _end_children(names: dict[int, str], lock: threading.Lock) -> None:
+    """Stdin is closed: the launcher has stopped its agents, or it is gone (killed)
+    and they are orphans. End those still running: SIGTERM, then, after
+    ``ORPHAN_GRACE_S``, SIGKILL (the reaper reports them as it reaps them)."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        with lock:
+            running = list(names)
+        if not running:
+            return
+        for pid in running:
+            try:
+                os.kill(pid, sig)
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + ORPHAN_GRACE_S
+        while names and time.monotonic() < deadline:
+            time.sleep(0.02)
 
 
 if __name__ == "__main__":

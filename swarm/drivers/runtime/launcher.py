@@ -269,7 +269,8 @@ async def open_swarm(
     server: ForkServer | None = None
     try:
         base = _child_args("world", scenario_path, run_id, mode, plan.config("world"))
-        procs["world"] = await spawn(out, "world", base + ["--listen", plan.listen, "--out", str(out), "--t0", repr(t0)])
+        world_args = ["--listen", plan.listen, "--out", str(out), "--t0", repr(t0), "--launcher-pid", str(os.getpid())]
+        procs["world"] = await spawn(out, "world", base + world_args)
         if os.environ.get(FORKSERVER_ENV, "1") != "0":
             log_path(out, "forkserver").parent.mkdir(parents=True, exist_ok=True)  # noqa: ASYNC240 (once)
             server = await ForkServer.start(str(log_path(out, "forkserver")))

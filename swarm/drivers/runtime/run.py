@@ -119,7 +119,7 @@ async def _serve_child(kind: str, args: argparse.Namespace, sc: Scenario) -> int
     try:
         if kind == "world":
             out = Path(args.out) if args.out else default_run_dir(sc)
-            return await run_world(sc, args.run_id, bus, args.mode, out, args.t0, args.watch_launcher)
+            return await run_world(sc, args.run_id, bus, args.mode, out, args.t0, args.watch_launcher, args.launcher_pid)
         return await run_agents(sc, args.id, args.run_id, bus, args.mode, args.watch_launcher)
     finally:
         await bus.aclose()

@@ -15,6 +15,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -37,6 +38,7 @@ from swarm.drivers.runtime.common import (
     Membership,
     Refused,
     RunCheck,
+    RuntimeFailure,
     install_stop_signals,
     max_rss_mib,
     wait_for,
@@ -50,15 +52,17 @@ log = logging.getLogger(__name__)
 PROGRESS_EVERY_S = 0.05  # the launcher's progress line and test conditions need no more
 FINAL_TIMEOUT_S = 10.0  # for the final maps: a swarm of processes on a loaded machine takes seconds
 REFUSAL_LINGER_S = 0.5
+LAUNCHER_POLL_S = 0.5  # how often the start-up looks whether the launcher's process is still there
 DONE = "done"  # the reason of the world's own stop message
 
 
 class WorldProcess:
     def __init__(
-        self, sc: Scenario, run_id: str, bus: Bus, mode: TimeMode, out: Path, t0_wall_s: float, watch_launcher: bool
+        self, sc: Scenario, run_id: str, bus: Bus, mode: TimeMode, out: Path, t0_wall_s: float, watch_launcher: bool,
+        launcher_pid: int | None = None,
     ) -> None:
         self.sc, self.run, self.bus, self.mode, self.out = sc, run_id, bus, mode, out
-        self.t0_wall_s, self.watch_launcher = t0_wall_s, watch_launcher
+        self.t0_wall_s, self.watch_launcher, self.launcher_pid = t0_wall_s, watch_launcher, launcher_pid
         self.side = WorldSide(sc, "zenoh")
         self.side.recorder.mode = mode
         self.uavs = sorted(u.id for u in sc.uavs)
@@ -83,7 +87,7 @@ class WorldProcess:
     # --- inbound -------------------------------------------------------------
     def _pump(self, step: int) -> None:
         self.members.update()
-        if self.watch_launcher and "launcher" in self.members.dead and not self.stop.is_set():
+        if self._launcher_gone() and not self.stop.is_set():
             log.warning("the launcher is gone: stopping")
             self.stop.set()
         for s in self.ctl_sub.drain():
@@ -108,11 +112,21 @@ class WorldProcess:
             if msg is not None:
                 self.finals[msg.uav] = msg
 
+    def _launcher_gone(self) -> bool:
+        """The launcher's token was here and is gone, or (before it came: a launcher
+        killed at start-up) the launcher's process, our parent, has ended."""
+        if not self.watch_launcher:
+            return False
+        orphaned = self.launcher_pid is not None and os.getppid() != self.launcher_pid
+        return "launcher" in self.members.dead or orphaned
+
     # --- the loop --------------------------------------------------------------
     async def serve(self) -> None:
         token = self.bus.declare_token(keys.alive(self.run, "world"))
         try:
             await self._await_everyone()
+            if self._launcher_gone():  # killed at start-up (its fork server ends the agents)
+                raise RuntimeFailure("the launcher is gone before the first step: nothing to run")
             self.runtime["startup_s"] = time.time() - self.t0_wall_s if self.t0_wall_s else None
             log.info("all %d agents alive: stepping (%s)", len(self.uavs), self.mode)  # tests wait for this line
             started = time.perf_counter()
@@ -137,7 +151,8 @@ class WorldProcess:
         hint = asyncio.get_running_loop().call_later(HINT_AFTER_S, lambda: log.warning("%s", self.check.hint(
             ", ".join(missing()))))
         try:
-            await wait_for(self.notify, self._everyone_here, STARTUP_TIMEOUT_S, lambda: f"{missing()} to come alive")
+            await wait_for(self.notify, self._everyone_here, STARTUP_TIMEOUT_S, lambda: f"{missing()} to come alive",
+                           LAUNCHER_POLL_S)
         except Refused as e:
             self.bus.put(keys.ctl(self.run), wire.encode_ctl(CtlMessage("stop", 0, f"refused: {e}")))
             await asyncio.sleep(REFUSAL_LINGER_S)  # a session closed at once may drop what it has just put
@@ -333,9 +348,10 @@ def _latency(finals: dict[str, FinalMessage]) -> dict[str, float | None]:
 
 
 async def run_world(
-    sc: Scenario, run_id: str, bus: Bus, mode: TimeMode, out: Path, t0_wall_s: float = 0.0, watch_launcher: bool = False
+    sc: Scenario, run_id: str, bus: Bus, mode: TimeMode, out: Path, t0_wall_s: float = 0.0, watch_launcher: bool = False,
+    launcher_pid: int | None = None,
 ) -> int:
-    world = WorldProcess(sc, run_id, bus, mode, out, t0_wall_s, watch_launcher)
+    world = WorldProcess(sc, run_id, bus, mode, out, t0_wall_s, watch_launcher, launcher_pid)
     install_stop_signals(world.stop)
     try:
         await world.serve()
