@@ -24,9 +24,10 @@ Keys are scenario key paths as ``--set`` takes them (``"uavs[1].altitude_m"``),
 quoted, or as nested TOML tables; values are TOML values. Each run's scenario
 is the base (the default, with the ``base`` file merged over it), then
 ``[set]``, then the point's values, then the seed. Everything is checked
-before the first run (:mod:`swarm.sweep.spec`, :mod:`swarm.sweep.jobs`): the
-file's keys, its lists and seeds, and every run's scenario through
-``from_dict``; a problem raises :class:`SweepError` naming the file and key.
+before the first run (:mod:`swarm.sweep.spec`, :mod:`swarm.sweep.jobs`,
+:mod:`swarm.drivers.preflight`): the file's keys, its lists and seeds, every
+run's scenario through ``from_dict`` and its grid (memory, wire), then the
+folder; a problem raises :class:`SweepError` naming the file and key.
 
 ``swarm sweep SWEEP.toml [--out DIR] [--jobs N] [--runner inproc|zenoh]
 [--scheduler ADDRESS]`` writes, in ``DIR`` (default ``sweeps/<name>``):
@@ -41,8 +42,9 @@ file's keys, its lists and seeds, and every run's scenario through
 Running the same command again skips the runs that are done (status ok),
 runs again the failed and missing ones, and rewrites the tables from the run
 files (:mod:`swarm.sweep.driver`). Runs go to a local pool of spawned
-processes (``--jobs``, default all cores in process, 1 over Zenoh) or, with
-``--scheduler``, to a Dask distributed cluster (:mod:`swarm.sweep.backends`).
+processes (``--jobs``, default all cores in process, 1 over Zenoh; they die
+with the sweep, :mod:`swarm.sweep.lifeline`) or, with ``--scheduler``, to a
+Dask distributed cluster (:mod:`swarm.sweep.backends`).
 
 ``--execute MODULE:FUNCTION`` runs ``FUNCTION(scenario, run_dir)`` (returning
 a summary dict) instead of the runner's mission: for custom experiments, and

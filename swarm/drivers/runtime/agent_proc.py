@@ -443,10 +443,12 @@ async def run_agents(
 
 
 async def _relay_stop(stop: asyncio.Event, agents: list[Agent]) -> None:
+    """A stop signal stops every hosted agent, and wakes it: one waiting for a
+    message (at start-up, for the world) sees the stop at once."""
     await stop.wait()
-    for a in agents:
-        a.stop.set()
-        a.notify.set()  # a waiting agent wakes to see it
+    for agent in agents:
+        agent.stop.set()
+        agent.notify.set()
 
 
 async def _serve(agent: Agent) -> int:
