@@ -141,6 +141,16 @@ def _load(args: argparse.Namespace) -> Scenario:
     return scn.load(args.scenario, overrides)
 
 
+def _no_bus_options(args: argparse.Namespace) -> None:
+    """The in-process runner has no bus and no processes: their options would be ignored."""
+    from swarm.drivers.preflight import InputError
+
+    given = [flag for flag, on in (("--secure", args.secure), ("--zenoh-config", args.zenoh_config),
+                                   ("--agents-per-process", args.agents_per_process != 1)) if on]
+    if given:
+        raise InputError(given[0], "the in-process runner has no bus and no processes: use --runner zenoh")
+
+
 def _refusal(args: argparse.Namespace, sc: Scenario, out: Path) -> str | None:
     """Why ``swarm run`` cannot start with these arguments (None if it can), checked
     before the first step; a grid that the machine or the wire cannot take raises
@@ -150,6 +160,8 @@ def _refusal(args: argparse.Namespace, sc: Scenario, out: Path) -> str | None:
     try:
         if args.runner == "inproc" and args.mode != "lockstep":
             raise InputError(f"--mode {args.mode}", "--runner inproc runs in lockstep only")
+        if args.runner == "inproc":
+            _no_bus_options(args)
         if args.runner == "zenoh" and args.zenoh_config:
             check_zenoh_config(args.zenoh_config)
         check_run(sc, args.runner, out)

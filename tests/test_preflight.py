@@ -152,3 +152,11 @@ def test_a_sweep_checks_its_folder_and_every_grid_before_any_run(
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"swarm: sweep error in {sweep} {where.format(file=file)}"), err
     assert not out.exists() and file.read_text() == ""  # no run started, nothing written
+
+
+@pytest.mark.parametrize("flag", [["--secure"], ["--agents-per-process", "4"], ["--zenoh-config", "deploy/client.json5"]])
+def test_options_of_the_bus_are_refused_in_process(flag: list[str], tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    line = _refused(_swarm("run", "--runner", "inproc", "--out", str(out), *flag, *SHORT))
+    assert line == f"swarm: {flag[0]}: the in-process runner has no bus and no processes: use --runner zenoh", line
+    assert not out.exists()
