@@ -33,7 +33,7 @@ AGENTS = ["uav-1", "uav-2"]
 AHEAD = 20  # within the checks' window: only the nonsense inside each message makes it bad
 FAR = 2**40
 EXPECTED = {
-    "world": {"cmd/ahead": R, "final/shape": R, "final/stranger": 0, "ctl/ahead": R},
+    "world": {"cmd/ahead": R, "final/shape": R, "ctl/ahead": R},
     "uav-1": {"obs/ahead": R, "obs/outside": R, "ctl/ahead": R},
     "uav-2": {"radio/ahead": R, "radio/stranger": R, "radio/shape": R, "radio/replayed": R, "ctl/ahead": R},
 }

@@ -56,17 +56,21 @@ def _step(facts: RunFacts, step: int, now: int, what: str) -> None:
         raise WireError("ahead", f"{what} step {step} while at step {now}")
 
 
-def _inside(facts: RunFacts, xy: np.ndarray, what: str) -> None:
-    """Every row of ``xy`` (metres) inside the map, give or take ``MARGIN_M``."""
-    if not xy.size:
-        return
+def _within(facts: RunFacts, x_m: float, y_m: float) -> bool:
     bx, by = facts.size_m
-    if bool((xy.min(axis=0) < -MARGIN_M).any()) or bool((xy.max(axis=0) > np.array([bx, by]) + MARGIN_M).any()):
-        raise WireError("outside", f"{what} outside the {bx:g} x {by:g} m map")
+    return -MARGIN_M <= x_m <= bx + MARGIN_M and -MARGIN_M <= y_m <= by + MARGIN_M
+
+
+def _inside(facts: RunFacts, xy: np.ndarray, what: str) -> None:
+    """Every row of ``xy`` (metres) inside the map, give or take ``MARGIN_M``
+    (a few rows at most: plain floats are faster than array operations here)."""
+    if not all(_within(facts, x, y) for x, y in xy.reshape(-1, 2).tolist()):
+        raise WireError("outside", f"{what} outside the {facts.size_m[0]:g} x {facts.size_m[1]:g} m map")
 
 
 def _pose(facts: RunFacts, pose: Pose, what: str) -> None:
-    _inside(facts, np.array([[pose.x_m, pose.y_m]]), what)
+    if not _within(facts, pose.x_m, pose.y_m):
+        raise WireError("outside", f"{what} outside the {facts.size_m[0]:g} x {facts.size_m[1]:g} m map")
 
 
 def _shape(facts: RunFacts, shape: tuple[int, ...], what: str) -> None:
@@ -78,7 +82,7 @@ def check_obs(msg: ObsMessage, facts: RunFacts, now: int) -> None:
     _member(facts, msg.uav, "observation for")
     _step(facts, msg.step, now, "observation of")
     _pose(facts, msg.pose, f"{msg.uav}'s pose")
-    _inside(facts, msg.detections.reshape(-1, 2), "a detection")
+    _inside(facts, msg.detections, "a detection")
     for u in msg.live:
         _member(facts, u, "live")
 
@@ -88,7 +92,7 @@ def _record(rec: ObsRecord, facts: RunFacts, bundle_step: int) -> None:
     if rec.step > bundle_step or rec.seq > bundle_step:
         raise WireError("ahead", f"a record of {rec.origin} step {rec.step} (seq {rec.seq}) in a bundle of step {bundle_step}")
     _pose(facts, rec.pose, f"{rec.origin}'s record's pose")
-    _inside(facts, rec.detections.reshape(-1, 2), "a record's detection")
+    _inside(facts, rec.detections, "a record's detection")
 
 
 def _digest(digest: Digest, facts: RunFacts, bundle_step: int) -> None:

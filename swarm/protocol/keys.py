@@ -72,6 +72,12 @@ def run_of(key: str) -> str:
     return key.split("/")[1]
 
 
+def scenario_parts(key: str) -> tuple[str, str]:
+    """(name, digest) of a scenario token's key."""
+    name, digest = key.split("/")[-2:]
+    return name, digest
+
+
 def any_run(kind: str, name: str | None = None) -> str:
     """``swarm/*/<kind>[/<name>]`` (``name`` may be ``*`` or ``**``): a key of
     every run, for access-control rules that hold whatever the run id."""

@@ -266,9 +266,9 @@ class Agent:
             greeter.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await greeter
-            self._send_final()
-            await self._linger()
-            if self.token is not None:
+            if self.token is not None:  # it was in the run: a refused or never-alive agent speaks for nobody
+                self._send_final()
+                await self._linger()
                 self.token.undeclare()
             self.check.close()
 

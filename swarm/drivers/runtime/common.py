@@ -144,14 +144,14 @@ class RunCheck:
 
     def update(self) -> None:
         for s in self.sub.drain():
-            name, digest = s.key.split("/")[-2:]
+            name, digest = keys.scenario_parts(s.key)
             if s.alive:
                 self.digests[name] = digest
             elif self.digests.get(name) == digest:
                 del self.digests[name]
         for s in self.runs.drain():
             names = self.elsewhere.setdefault(keys.run_of(s.key), set())
-            (names.add if s.alive else names.discard)(s.key.split("/")[-2])
+            (names.add if s.alive else names.discard)(keys.scenario_parts(s.key)[0])
 
     def check(self, among: set[str]) -> None:
         """Raise :class:`Refused` if one of ``among`` runs another scenario."""
