@@ -36,6 +36,7 @@ from typing import Sequence
 import numpy as np
 
 from agents.belief import Belief, BeliefModel
+from agents.byzantine import Liar
 from agents.fusion import make_fusion
 from agents.fusion.base import Fusion
 from agents.search import Peers, Search, Where, make_search
@@ -100,6 +101,7 @@ class AgentBrain:
         self.aim = Aim()
         self.lost: list[tuple[int, str]] = []
         self.assignment: dict[str, tuple[str, ...]] = {}  # UAV id -> track ids of its group, this step
+        self.liar = Liar(scenario, uav_id)  # a [[faults]] byzantine entry makes it lie from its step on
 
     # --- the step ----------------------------------------------------------
     def step(
@@ -110,7 +112,7 @@ class AgentBrain:
         self.lost += [(step, tid) for tid in self.fusion.observe(step, own)]
         self.search.note(step, [(self.id, step, own.pose), *self._peers()])
         command = self._decide(step, pose, own.detections)
-        return command, self.fusion.outgoing(step, own.pose, self.mode)
+        return command, self.liar.lie(step, self.fusion.outgoing(step, own.pose, self.mode))
 
     def hear(self, inbox: Sequence[RadioBundle]) -> None:
         """Hand the strategy the bundles delivered (canonical order: sender, step)."""

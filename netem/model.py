@@ -276,6 +276,13 @@ class LinkModel:
         self._links[(sender, receiver)] = link
         return link
 
+    def forget_receiver(self, receiver: str) -> None:
+        """The receiver's process died: its links' state and tallies go with it
+        (a restarted one starts them afresh, as a new process does)."""
+        for sender, r in [k for k in self._links if k[1] == receiver]:
+            del self._links[(sender, r)]
+            self.counters.links.pop(f"{sender}->{r}", None)
+
     def decide(self, sender: str, receiver: str, seq: int, t_s: float, size_bytes: int, distance_m: float) -> Decision:
         link = self._links.get((sender, receiver)) or self._link(sender, receiver)
         if link.last_seq is not None and seq <= link.last_seq:

@@ -155,6 +155,7 @@ def _refusal(args: argparse.Namespace, sc: Scenario, out: Path) -> str | None:
     """Why ``swarm run`` cannot start with these arguments (None if it can), checked
     before the first step; a grid that the machine or the wire cannot take raises
     ScenarioError."""
+    from swarm.config.faults import FaultPlan
     from swarm.drivers.preflight import InputError, check_run, check_zenoh_config
 
     try:
@@ -164,6 +165,9 @@ def _refusal(args: argparse.Namespace, sc: Scenario, out: Path) -> str | None:
             _no_bus_options(args)
         if args.runner == "zenoh" and args.zenoh_config:
             check_zenoh_config(args.zenoh_config)
+        if args.runner == "zenoh" and args.agents_per_process != 1 and FaultPlan(sc).process_faults():
+            raise InputError("--agents-per-process", "the scenario's [[faults]] crash, restart or freeze one "
+                             "UAV's process: each UAV needs its own (leave it at 1)")
         check_run(sc, args.runner, out)
     except InputError as e:
         return str(e)

@@ -241,8 +241,49 @@ def _check_network(d: Raw) -> None:
             raise ScenarioError(f"{path}.range_soft_m", f"{soft:g} must be below range_m {hard:g}")
 
 
+def _check_faults(d: Raw) -> None:
+    """Each entry names a UAV of the run and the keys its kind needs, inside the
+    mission; per UAV the entries make a life: a crash of a live UAV, a restart
+    of a crashed one, a freeze of a live one, one byzantine entry."""
+    known, dt, steps = {u["id"] for u in d["uavs"]}, d["mission"]["dt_s"], _steps(d)
+    state: dict[str, tuple[str, int]] = {}  # uav -> (crashed | frozen | live, until step)
+    entries = sorted(enumerate(d.get("faults", [])), key=lambda e: (round(e[1]["at_s"] / dt), e[0]))
+    liars: set[str] = set()
+    for i, f in entries:
+        path, uav, k = f"faults[{i}]", f["uav"], int(round(f["at_s"] / dt))
+        _check_ids(uav, known, f"{path}.uav")
+        if k >= steps:
+            raise ScenarioError(f"{path}.at_s", f"{f['at_s']:g} s is past the mission's end ({d['mission']['duration_s']:g} s)")
+        need = {"freeze": "for_s", "byzantine": "what"}.get(f["kind"])
+        for key in ("for_s", "what"):
+            if key == need and key not in f:
+                raise ScenarioError(f"{path}.{key}", f"missing key (a {f['kind']} needs it)")
+            if key != need and key in f:
+                raise ScenarioError(f"{path}.{key}", f"not allowed for kind {f['kind']!r}")
+        now, until = state.get(uav, ("live", 0))
+        if now == "frozen" and k >= until:
+            now = "live"
+        wanted = "crashed" if f["kind"] == "restart" else ("live" if f["kind"] != "byzantine" else now)
+        if now != wanted:
+            raise ScenarioError(f"{path}.kind", f"{f['kind']} of {uav} at step {k}, when it is {now}")
+        if f["kind"] == "byzantine":
+            if uav in liars:
+                raise ScenarioError(f"{path}.uav", f"{uav} has a byzantine entry already")
+            liars.add(uav)
+        elif f["kind"] == "freeze":
+            state[uav] = ("frozen", k + max(1, int(round(f["for_s"] / dt))))
+        else:
+            state[uav] = ("crashed" if f["kind"] == "crash" else "live", 0)
+
+
+def _steps(d: Raw) -> int:
+    m = d["mission"]
+    return int(round(m["duration_s"] / m["dt_s"]))
+
+
 CHECKS: tuple[Callable[[Raw], None], ...] = (
-    _check_mission, _check_areas, _check_uavs, _check_targets, _check_target_draw, _check_tracking, _check_network)
+    _check_mission, _check_areas, _check_uavs, _check_targets, _check_target_draw, _check_tracking, _check_network,
+    _check_faults)
 
 
 def check(d: Any) -> Raw:

@@ -15,7 +15,9 @@ from swarm.config.vocab import (
     AREA_KINDS,
     CONSENSUS_CELLS,
     DRAW_WITHIN,
+    FAULT_KINDS,
     LAYOUTS,
+    LIES,
     MOTIONS,
     PROFILES,
     SEARCHES,
@@ -157,6 +159,12 @@ SCHEMA: dict[str, Field] = {
     "network.outages[].start_s": NONNEG,
     "network.outages[].end_s": NONNEG,
     "network.outages[].uav": UAV_ID,
+    "faults": Field("tables", 0, required=False),  # swarm/config/faults.py
+    "faults[].at_s": NONNEG,
+    "faults[].kind": Field("str", choices=FAULT_KINDS),
+    "faults[].uav": UAV_ID,
+    "faults[].for_s": Field("float", 0, lo_open=True, required=False),  # freeze: how long
+    "faults[].what": Field("str", choices=LIES, required=False),  # byzantine: how it lies
 }
 DEFAULTS = {"uav_defaults": "uavs", "target_defaults": "targets"}  # defaults table -> its items
 

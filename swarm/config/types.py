@@ -13,7 +13,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from swarm.config.links import LinkOverrides, Outage, PairLink, Partition
-from swarm.config.vocab import AreaKind, ConsensusCells, DrawWithin, Motion, Profile, Search, Stop, Strategy, Switch
+from swarm.config.vocab import (
+    AreaKind,
+    ConsensusCells,
+    DrawWithin,
+    FaultKind,
+    Lie,
+    Motion,
+    Profile,
+    Search,
+    Stop,
+    Strategy,
+    Switch,
+)
 
 Vec2 = tuple[float, float]
 
@@ -188,6 +200,17 @@ class FusionSpec:
 
 
 @dataclass(frozen=True)
+class FaultSpec:
+    """One ``[[faults]]`` entry (swarm/config/faults.py): what happens to which UAV, when."""
+
+    at_s: float
+    kind: FaultKind
+    uav: str
+    for_s: float | None = None  # freeze: how long
+    what: Lie | None = None  # byzantine: how it lies
+
+
+@dataclass(frozen=True)
 class Scenario:
     seed: int
     name: str
@@ -202,3 +225,4 @@ class Scenario:
     fusion: FusionSpec
     metrics: MetricsSpec
     network: NetworkSpec = NetworkSpec()
+    faults: tuple[FaultSpec, ...] = ()

@@ -27,6 +27,8 @@ DrawWithin = Literal["flying_zone", "search_areas"]  # target_draw.within: where
 Search = Literal["chapter", "lawnmower", "random", "coverage"]  # guidance.search: how a UAV searches
 Switch = Literal["by_assignment", "on_detection"]  # tracking.switch: when a UAV turns to tracking
 Layout = Literal["origin", "line", "grid", "circle", "random"]  # fleet.layout: where a fleet starts
+FaultKind = Literal["crash", "restart", "freeze", "byzantine"]  # [[faults]] kind: swarm/config/faults.py
+Lie = Literal["false_detections", "wrong_pose"]  # [[faults]] what: how a byzantine UAV lies
 
 STRATEGIES: tuple[Strategy, ...] = get_args(Strategy)
 PROFILES: tuple[Profile, ...] = get_args(Profile)
@@ -43,3 +45,5 @@ DRAW_WITHIN: tuple[DrawWithin, ...] = get_args(DrawWithin)
 SEARCHES: tuple[Search, ...] = get_args(Search)
 SWITCHES: tuple[Switch, ...] = get_args(Switch)
 LAYOUTS: tuple[Layout, ...] = get_args(Layout)
+FAULT_KINDS: tuple[FaultKind, ...] = get_args(FaultKind)
+LIES: tuple[Lie, ...] = get_args(Lie)

@@ -8,7 +8,7 @@ for any run id):
   to its own ``obs``, every ``radio`` and ``ctl``;
 - the world: put every ``obs``, ``ctl`` and ``progress``; subscribe to every
   ``cmd``, ``final`` and ``ctl``;
-- the launcher: put ``ctl``, subscribe to ``progress``;
+- the launcher: put ``ctl``, subscribe to ``progress`` and ``ctl`` (the world asks it for scheduled faults);
 - a router linked to this one (a router per host): everything under ``swarm``.
 
 Everyone may watch the liveliness tokens. What leaves the router (egress) is
@@ -62,7 +62,7 @@ def world_rules() -> list[dict[str, Any]]:
 def launcher_rules() -> list[dict[str, Any]]:
     return [
         _rule("launcher/put", ["put"], [keys.any_run("ctl")]),
-        _rule("launcher/sub", ["declare_subscriber"], [keys.any_run("progress")]),
+        _rule("launcher/sub", ["declare_subscriber"], [keys.any_run("progress"), keys.any_run("ctl")]),  # ctl: faults
         *_speaks(LAUNCHER, [LAUNCHER]),
     ]
 

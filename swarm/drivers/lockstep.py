@@ -96,6 +96,7 @@ def run_inproc(
     try:
         while not side.done():
             k = side.step
+            _faults(side, brains, radio, model)
             _one_step(k, side, brains, radio)
             if on_step is not None:
                 on_step(k, side.recorder)
@@ -108,6 +109,19 @@ def run_inproc(
     comm = radio.counters if isinstance(radio, NetemRadio) else LinkCounters()
     wall_s = time.perf_counter() - started
     return RunResult(side.recorder, side.world, brains, wall_s, comm, side.oracle.q, interrupted)
+
+
+def _faults(side: WorldSide, brains: dict[str, AgentBrain], radio: Radio, model: BeliefModel) -> None:
+    """The schedule's faults of the step: a crashed UAV's brain (and its
+    radio's state) is gone, a restarted one starts empty; a frozen one keeps
+    its brain and is not stepped (swarm.config.faults)."""
+    for e in side.begin():
+        if e.event in ("crash", "restart"):
+            brains.pop(e.uav, None)
+            if isinstance(radio, NetemRadio):
+                radio.forget_receiver(e.uav)
+        if e.event == "restart":
+            brains[e.uav] = AgentBrain(side.recorder.scenario, e.uav, model)
 
 
 def _one_step(k: int, side: WorldSide, brains: dict[str, AgentBrain], radio: Radio) -> None:

@@ -74,6 +74,12 @@ class NetemRadio:
             got += [b for _, _, b in ready]
         return sorted(got, key=lambda b: (b.sender, b.step))
 
+    def forget_receiver(self, receiver: str) -> None:
+        """The receiver's process died: what was due to it and its links' state go."""
+        self._due.pop(receiver, None)
+        self._due_wall = [x for x in self._due_wall if x[1] != receiver]
+        self.model.forget_receiver(receiver)
+
     @property
     def counters(self) -> LinkCounters:
         return self.model.counters

@@ -57,7 +57,7 @@ class ObsMessage:
     pose: Pose
     gimbal: Gimbal
     detections: np.ndarray  # (N, 2)
-    live: tuple[str, ...]  # the UAVs the world observes at this step
+    live: tuple[str, ...]  # the UAVs that stepped at this UAV's last step: whose bundles of it this step waits for
 
 
 @dataclass(frozen=True)

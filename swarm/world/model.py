@@ -171,5 +171,10 @@ class World:
         st.target_v = np.where(low | high, -st.target_v, st.target_v)
 
     def kill(self, uav_id: str) -> None:
-        """Take a UAV out of the world (its process died)."""
+        """Take a UAV out of the world (its process died or froze): it is not
+        observed, and its airframe holds where it is until :meth:`revive`."""
         self.state.uavs[uav_id].alive = False
+
+    def revive(self, uav_id: str) -> None:
+        """A UAV back in the world (restarted or thawed), where its airframe was."""
+        self.state.uavs[uav_id].alive = True

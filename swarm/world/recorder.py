@@ -42,6 +42,7 @@ class Recorder:
     all_found_step: int | None = None
     search_done_step: int | None = None
     died: dict[str, int] = field(default_factory=dict)
+    events: list[dict[str, Any]] = field(default_factory=list)  # faults, deaths and rejoins: {step, uav, event}
     _ospa: list[float] = field(default_factory=list)
     _tracked: list[float] = field(default_factory=list)
     _bytes: list[int] = field(default_factory=list)  # radio bytes, per UAV per step
@@ -167,6 +168,7 @@ class Recorder:
             "targets": [self._target_entry(tid, dt) for tid in self.target_ids],
             "agents": [self._agent_entry(uid, maps.get(uid)) for uid in sorted(self.last_reports, key=natural_key)],
             "died": [{"id": uid, "step": k} for uid, k in sorted(self.died.items(), key=lambda d: natural_key(d[0]))],
+            "faults": list(self.events),
             "metrics": self._metrics(maps, oracle_q),
         }
 

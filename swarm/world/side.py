@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from agents.belief import Belief, BeliefModel
+from swarm.config.faults import FaultEvent, FaultPlan
 from swarm.config.types import Scenario
 from swarm.config.vocab import Runner
 from swarm.protocol.messages import AgentReport
@@ -41,6 +42,7 @@ class WorldSide:
         self.recorder = Recorder(scenario, runner, timeline=timeline)
         self.model = model or BeliefModel.from_scenario(scenario)
         self.oracle = Belief.initial(self.model)  # the fold of every observation: what perfect fusion holds
+        self.plan = FaultPlan(scenario)
 
     @property
     def step(self) -> int:
@@ -83,11 +85,35 @@ class WorldSide:
             self.oracle.apply(self.model, rec)
         self.recorder.measure(settled.truth, settled.reports, self.oracle.q if self.recorder.metric_step(k) else None)
 
+    def begin(self) -> list[FaultEvent]:
+        """The schedule's faults of the current step (swarm.config.faults),
+        applied to the world before it observes the step; the driver does
+        the rest (a brain dropped or made anew, a process killed or started)."""
+        events = self.plan.at(self.step)
+        for e in events:
+            if e.event in ("crash", "freeze"):
+                self.world.kill(e.uav)
+            elif e.event in ("restart", "thaw"):
+                self.world.revive(e.uav)
+            if e.event == "crash":
+                self.recorder.died[e.uav] = self.step
+            self._note(e.uav, e.event)
+        return events
+
     def kill(self, uav_id: str) -> None:
         """A UAV's process died: it leaves the world at the current step."""
         if self.world.state.uavs[uav_id].alive:
             self.world.kill(uav_id)
             self.recorder.died[uav_id] = self.step
+            self._note(uav_id, "died")
+
+    def rejoin(self, uav_id: str) -> None:
+        """A UAV that died (not by the schedule) is back: observed from the current step."""
+        self.world.revive(uav_id)
+        self._note(uav_id, "rejoined")
+
+    def _note(self, uav_id: str, event: str) -> None:
+        self.recorder.events.append({"step": self.step, "uav": uav_id, "event": event})
 
     def done(self) -> bool:
         return self.step >= self.recorder.scenario.mission.steps or self.recorder.stop_reached()

@@ -1,9 +1,9 @@
 """The UAV agent process: the brain behind a bus.
 
 Lockstep (DESIGN.md section 2): the agent takes the world's observation of
-step k, waits until it holds the bundle of step k - 1 of every live peer
-(live: observed by the world at k and with its liveliness token still
-there), hands the brain the bundles the radio delivers at k, and publishes
+step k, waits until it holds the bundle of its last step (k - 1, unless it
+sat a fault out) of every peer that stepped then (the observation names
+them) and whose liveliness token is still there, hands the brain the bundles the radio delivers at k, and publishes
 its command (with its report) and then its radio bundle for k. While it
 waits for the observation of k, once every peer's bundle of k - 1 is in,
 it hands the brain what the radio delivers at k ahead (``_prepare``). Realtime:
@@ -38,6 +38,7 @@ from agents.brain import AgentBrain
 from netem.profiles import netem_config
 from swarm.bus.base import Bus, Overflow, Sample, Subscription, Token
 from swarm.config import loader as scn
+from swarm.config.faults import FaultPlan
 from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
 from swarm.drivers.radio import NetemRadio, counters_to_wire
@@ -157,6 +158,8 @@ class Agent:
         self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))
         self.check = RunCheck(bus, run_id, [uav_id], digest or scn.digest(sc), "world", n)
         self.facts = checks.RunFacts.of(sc)  # what a message must make sense of
+        self.plan = FaultPlan(sc)  # the scheduled faults: no working ahead into a step this UAV sits out
+        self._answered_at = -1.0  # when it last answered a peer's greeting (a restarted peer's)
         self.world_seen = False
         self.refused: str | None = None  # why this agent cannot join the run
 
@@ -188,6 +191,7 @@ class Agent:
             got = self.bad.decode("radio", s, claimed=lambda m: m.uav if isinstance(m, Hello) else m[0].sender)
             if isinstance(got, Hello):
                 self.greeted.add(got.uav)
+                self._answer(now)
                 continue
             if got is None:
                 continue
@@ -201,11 +205,24 @@ class Agent:
             self.unfiled.append((bundle, sent_wall_s))
         self._file()
 
+    def _answer(self, now: float) -> None:
+        """A peer greets while this agent steps: a restarted peer, which declares
+        itself alive only once it has heard everyone. Answered at most every
+        ``GREET_EVERY_S``."""
+        if self.step >= 0 and now - self._answered_at >= GREET_EVERY_S:
+            self._answered_at = now
+            self.bus.put(keys.radio(self.run, self.id), wire.encode_hello(Hello(self.id)))
+
+    def _now_step(self) -> int:
+        """The step a message's step is checked against: this agent's, or before
+        its first step (it may be joining a run at any step) the mission's end."""
+        return self.step if self.step >= 0 else self.facts.steps
+
     def _sane(self, bundle: RadioBundle) -> bool:
         """A bundle this run can have sent, newer than its sender's last (a
         peer sends one bundle a step, in order: an older or equal step is a
         replay or a duplicate)."""
-        if not self.bad.sane("radio", checks.check_bundle, bundle, self.facts, max(self.step, 0)):
+        if not self.bad.sane("radio", checks.check_bundle, bundle, self.facts, self._now_step()):
             return False
         last = self.held.get(bundle.sender, -1)
         if bundle.step <= last:
@@ -219,8 +236,9 @@ class Agent:
         for bundle, sent_wall_s in self.unfiled:
             xy = self.poses.get(bundle.step)
             if xy is None:
-                waiting.append((bundle, sent_wall_s))
-                continue
+                if self.step < 0 or bundle.step > self.step:  # its step is still to come here
+                    waiting.append((bundle, sent_wall_s))
+                continue  # else not for this UAV: it was not in the world at that step (it joined, or froze)
             wall = sent_wall_s if self.mode == "realtime" else None
             self.radio.send(bundle.step, bundle, {self.id: xy}, wall)
         self.unfiled = waiting
@@ -233,7 +251,7 @@ class Agent:
             if msg.step <= self.step:
                 self.bad.drop("obs", "stale", f"step {msg.step} after {self.step}")
                 continue
-            if not self.bad.sane("obs", checks.check_obs, msg, self.facts, max(self.step, 0)):
+            if not self.bad.sane("obs", checks.check_obs, msg, self.facts, self._now_step()):
                 continue
             return msg
         return None
@@ -243,11 +261,13 @@ class Agent:
         return self._peers_ready(obs) or self.stop.is_set()
 
     def _peers_ready(self, obs: ObsMessage) -> bool:
-        if self.mode == "realtime" or obs.step == 0:
+        """Lockstep: every bundle sent at this agent's last step by the UAVs that
+        stepped then (``obs.live``) is in: what the radio delivers at
+        ``obs.step`` is complete. An agent without a last step (its first, or
+        after a restart) was sent nothing."""
+        if self.mode == "realtime" or self.step < 0:
             return True
-        return all(
-            self.held.get(p, -1) >= obs.step - 1 or p in self.members.dead for p in obs.live if p != self.id
-        )
+        return all(self.held.get(p, -1) >= self.step or p in self.members.dead for p in obs.live if p != self.id)
 
     # --- the loop --------------------------------------------------------------
     async def serve(self) -> None:
@@ -291,7 +311,7 @@ class Agent:
 
     async def _await_peers(self, obs: ObsMessage) -> None:
         """Until every live peer's bundle of the step before ``obs``'s is in (lockstep)."""
-        what = lambda: f"the bundles of step {obs.step - 1} from {self._missing(obs)}"  # noqa: E731
+        what = lambda: f"the bundles of step {self.step} from {self._missing(obs)}"  # noqa: E731
         await wait_for(self.notify, lambda: self._ready_to_step(obs), STEP_TIMEOUT_S, what)
 
     async def _greet(self) -> None:
@@ -369,7 +389,7 @@ class Agent:
         delivered later is heard at the step as usual. Not done when a peer
         is missing (it may be dead: then the step waits as usual)."""
         k = self.step
-        if self.mode != "lockstep" or k < 0 or self.prepared > k:
+        if self.mode != "lockstep" or k < 0 or self.prepared > k or self.plan.away(self.id, k + 1):
             return
         if any(self.held.get(u.id, -1) < k for u in self.sc.uavs if u.id != self.id):
             return
@@ -381,7 +401,7 @@ class Agent:
         self.busy_s += time.perf_counter() - t0
 
     def _missing(self, obs: ObsMessage) -> list[str]:
-        return [p for p in obs.live if p != self.id and self.held.get(p, -1) < obs.step - 1]
+        return [p for p in obs.live if p != self.id and self.held.get(p, -1) < self.step]
 
     def _step(self, obs: ObsMessage) -> None:
         t0 = time.perf_counter()

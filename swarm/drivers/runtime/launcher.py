@@ -27,7 +27,7 @@ import socket
 import sys
 import time
 from pathlib import Path
-from typing import Any, AsyncIterator, Callable, Mapping, Protocol
+from typing import Any, AsyncIterator, Awaitable, Callable, Mapping, Protocol
 
 from swarm.bus.base import Overflow
 from swarm.bus.zenoh_bus import ZenohBus, make_config
@@ -126,14 +126,19 @@ class LiveSwarm:
         endpoint: str,
         bus: ZenohBus,
         procs: dict[str, Proc],
+        start_agent: Callable[[str], Awaitable[Proc]] | None = None,
     ) -> None:
         self.sc, self.out, self.run_id, self.endpoint, self.bus = sc, out, run_id, endpoint, bus
         self.notify = asyncio.Event()
         self.progress_sub = bus.subscribe(keys.progress(run_id), 16, Overflow.DROP_OLDEST, self.notify)
+        self.ctl_sub = bus.subscribe(keys.ctl(run_id), 256, Overflow.DROP_NEWEST, self.notify)
         self.progress: dict[str, Any] = {}
         self.procs = procs
         self.killed: set[str] = set()
+        self.ended: list[Proc] = []  # processes a restart replaced
+        self.start_agent = start_agent  # a new process for a UAV (a scheduled restart)
         self.bad = BadInput()
+        self._restarts: set[asyncio.Task[None]] = set()
 
     def log_path(self, name: str) -> Path:
         return log_path(self.out, name)
@@ -143,6 +148,33 @@ class LiveSwarm:
             msg = self.bad.decode("progress", s)
             if isinstance(msg, dict):
                 self.progress = msg
+        for s in self.ctl_sub.drain():
+            msg = self.bad.decode("ctl", s)
+            if msg is not None and msg.op == "fault":
+                self._fault(*msg.reason.split(" ", 1))
+
+    def _fault(self, event: str, uav: str) -> None:
+        """Do to a UAV's process what the world asks (a scheduled fault, swarm.config.faults)."""
+        if uav not in self.procs:
+            self.bad.drop("ctl", "stranger", f"a fault for {uav!r}, which is no process of this swarm")
+            return
+        log.info("fault: %s %s (pid %d)", event, uav, self.procs[uav].pid)
+        sig = {"crash": signal.SIGKILL, "freeze": signal.SIGSTOP, "thaw": signal.SIGCONT}.get(event)
+        if sig is not None:
+            self.kill(uav, sig)
+        elif event == "restart" and self.start_agent is not None:
+            task = asyncio.ensure_future(self._restart(uav))
+            self._restarts.add(task)
+            task.add_done_callback(self._restarts.discard)
+
+    async def _restart(self, uav: str) -> None:
+        assert self.start_agent is not None
+        old = self.procs[uav]
+        await old.wait()
+        self.ended.append(old)
+        self.procs[uav] = await self.start_agent(uav)
+        self.killed.discard(uav)
+        log.info("fault: %s restarted (pid %d)", uav, self.procs[uav].pid)
 
     def failures(self) -> list[ProcessFailed]:
         """Processes that ended with an error (an agent killed by a signal is a
@@ -274,16 +306,22 @@ async def open_swarm(
         if os.environ.get(FORKSERVER_ENV, "1") != "0":
             log_path(out, "forkserver").parent.mkdir(parents=True, exist_ok=True)  # noqa: ASYNC240 (once)
             server = await ForkServer.start(str(log_path(out, "forkserver")))
-        for name, hosted in hosts.items():
+        starts: dict[str, int] = {}
+
+        async def start(name: str) -> Proc:
             fields = {"scenario": str(scenario_path), "run_id": run_id, "mode": mode, "watch_launcher": True,
-                      "zenoh_config": plan.config(name), "connect": plan.connect, "id": hosted}
+                      "zenoh_config": plan.config(name), "connect": plan.connect, "id": hosts[name]}
+            n = starts[name] = starts.get(name, 0) + 1
+            logname = name if n == 1 else f"{name}.{n}"  # a restarted process logs into uav-2.2.log
             if server is not None:
-                procs[name] = await server.fork(name, fields, str(log_path(out, name)))
-            else:
-                procs[name] = await spawn(out, name, _agent_argv(fields))
+                return await server.fork(name, fields, str(log_path(out, logname)))
+            return await spawn(out, logname, _agent_argv(fields))
+
+        for name in hosts:
+            procs[name] = await start(name)
         conf = make_config("client", [plan.connect], config_file=plan.config("launcher"),
                            connect_timeout_ms=CONNECT_TIMEOUT_MS)
-        live = LiveSwarm(sc, out, run_id, plan.connect, await ZenohBus.open_async(conf), procs)
+        live = LiveSwarm(sc, out, run_id, plan.connect, await ZenohBus.open_async(conf), procs, start)
         token = live.bus.declare_token(keys.alive(run_id, "launcher"))
         log.info("swarm %s: world at %s%s, %d processes, logs in %s", run_id, plan.listen,
                  " (mutual TLS, access control)" if plan.secure else "", len(procs), out / "logs")

@@ -25,6 +25,7 @@ import numpy as np
 from netem.model import LinkCounters
 from swarm.bus.base import Bus, Overflow
 from swarm.config import loader as scn
+from swarm.config.faults import FaultEvent
 from swarm.config.ids import natural_sorted
 from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
@@ -54,6 +55,7 @@ FINAL_TIMEOUT_S = 10.0  # for the final maps: a swarm of processes on a loaded m
 REFUSAL_LINGER_S = 0.5
 LAUNCHER_POLL_S = 0.5  # how often the start-up looks whether the launcher's process is still there
 DONE = "done"  # the reason of the world's own stop message
+STEPPED_KEPT = 1 << 16  # steps of "who stepped" kept: a UAV frozen longer than this waits for nobody
 
 
 class WorldProcess:
@@ -71,6 +73,9 @@ class WorldProcess:
         self.stop = asyncio.Event()
         self.interrupted = False
         self.cmds: dict[str, CmdMessage] = {}
+        self.stepped: dict[int, tuple[str, ...]] = {}  # step -> the UAVs whose command of it came
+        self.last_step: dict[str, int] = {}  # UAV -> the last step it was in
+        self.after_settle: list[FaultEvent] = []  # lockstep: crashes and freezes done once the step is settled
         self.finals: dict[str, FinalMessage] = {}
         n = self.notify
         self.cmd_sub = bus.subscribe(keys.all_of(run_id, "cmd"), 1 << 14, Overflow.DROP_NEWEST, n)
@@ -176,14 +181,66 @@ class WorldProcess:
         return self._expected() <= self.members.alive or self.stop.is_set()
 
     def _publish_obs(self) -> dict[str, Any]:
+        """Each UAV in the world at this step gets its observation, naming the
+        UAVs that stepped at its own last step (whose bundles it waits for)."""
         obs = self.side.observe()
-        live = tuple(sorted(obs))
         k = self.side.step
-        for uid in live:
+        for uid in sorted(obs):
             o = obs[uid]
-            msg = ObsMessage(uid, k, o.pose, o.gimbal, o.detections, live)
+            waits = self.stepped.get(self.last_step.get(uid, -1), ())
+            msg = ObsMessage(uid, k, o.pose, o.gimbal, o.detections, waits)
             self.bus.put(keys.obs(self.run, uid), wire.encode_obs(msg))
         return obs
+
+    async def _begin_step(self) -> dict[str, Any]:
+        """The scheduled faults of the step (swarm.config.faults), a UAV that
+        died and is alive again taken back, then the observations. In
+        lockstep a restarted UAV is waited for, and a crash or freeze is done
+        to the process once the step is settled (its bundle of the step
+        before has then reached every peer, as in process); in realtime at once."""
+        k = self.side.step
+        for uid in natural_sorted(self._dead_and_back(k)):
+            log.info("%s is alive again: back in the world at step %d", uid, k)
+            self.side.rejoin(uid)
+        for e in self.side.begin():
+            log.info("fault at step %d: %s %s", k, e.event, e.uav)
+            if e.event == "restart":
+                await self._restart(e.uav)
+            elif e.event == "thaw":
+                self._ask_launcher(e)
+            elif self.mode == "lockstep" and e.event in ("crash", "freeze"):
+                self.after_settle.append(e)
+            elif e.event in ("crash", "freeze"):
+                self._ask_launcher(e)
+        return self._publish_obs()
+
+    def _dead_and_back(self, k: int) -> list[str]:
+        """UAVs out of the world though the schedule has them in, whose token is back."""
+        self.members.update()
+        bodies = self.side.world.state.uavs
+        return [u for u in self.uavs if not bodies[u].alive and not self.side.plan.away(u, k)
+                and u in self.members.alive and not any(e.uav == u for e in self.side.plan.at(k))]
+
+    def _ask_launcher(self, e: FaultEvent) -> None:
+        """The launcher does to the process what the schedule says (its ``ctl`` op ``fault``)."""
+        self.bus.put(keys.ctl(self.run), wire.encode_ctl(CtlMessage("fault", e.step, f"{e.event} {e.uav}")))
+
+    async def _restart(self, uid: str) -> None:
+        """Ask for a new process for ``uid`` once the old one's token is gone; in
+        lockstep, wait until the new one is alive."""
+        def gone() -> bool:
+            self._pump(self.side.step)
+            return uid not in self.members.alive or self.stop.is_set()
+
+        await wait_for(self.notify, gone, STARTUP_TIMEOUT_S, lambda: f"the crashed {uid}'s process to end")
+        self._ask_launcher(FaultEvent(self.side.step, uid, "restart"))
+        if self.mode == "lockstep":
+            def back() -> bool:
+                self._pump(self.side.step)
+                return uid in self.members.alive or self.stop.is_set()
+
+            await wait_for(self.notify, back, STARTUP_TIMEOUT_S,
+                           lambda: f"{uid} to restart (started by hand? start its agent again)")
 
     async def _lockstep(self) -> None:
         """The lockstep steps, pipelined: once step k's commands are in and
@@ -192,7 +249,7 @@ class WorldProcess:
         compute step k + 1 (the same operations as in process, in another
         order with respect to the agents only)."""
         t0 = time.perf_counter()
-        obs: dict[str, Any] | None = self._publish_obs() if not self.side.done() else None
+        obs: dict[str, Any] | None = await self._begin_step() if not self.side.done() else None
         busy_s = time.perf_counter() - t0
         while obs is not None and not self.stop.is_set():
             k = self.side.step
@@ -206,7 +263,10 @@ class WorldProcess:
                 self.side.kill(uid)
             settled = self._settle(obs)
             self.cmds = {}
-            obs = self._publish_obs() if not self.side.done() and not self.stop.is_set() else None
+            for e in self.after_settle:
+                self._ask_launcher(e)
+            self.after_settle = []
+            obs = await self._begin_step() if not self.side.done() and not self.stop.is_set() else None
             self.side.measure(settled)
             self._publish_progress()
             # where a lockstep step's wall time goes: the world's own work, and its wait for the commands
@@ -235,7 +295,7 @@ class WorldProcess:
         due = self._rt_start[0] + (k - self._rt_start[1]) * self.sc.mission.dt_s
         self.tick_lateness_ms.append(max(0.0, now - due) * 1e3)
         tick_end = due + self.sc.mission.dt_s
-        obs = self._publish_obs()
+        obs = await self._begin_step()
         while (left := tick_end - loop.time()) > 0 and not self.stop.is_set():
             self.notify.clear()
             self._pump(k)
@@ -255,6 +315,10 @@ class WorldProcess:
         ``obs``: in lockstep only the UAVs that sent one are observed, in
         realtime every live UAV is (one without a command holds course)."""
         cmds = {u: m for u, m in self.cmds.items() if u in obs}
+        k = self.side.step
+        self.stepped[k] = tuple(sorted(cmds))
+        self.stepped.pop(k - STEPPED_KEPT, None)
+        self.last_step.update(dict.fromkeys(cmds, k))
         return self.side.settle(
             {u: obs[u] for u in cmds} if self.mode == "lockstep" else obs,
             {u: m.command for u, m in cmds.items()},

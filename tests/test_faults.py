@@ -1,0 +1,157 @@
+"""Faults on a schedule (``[[faults]]``, swarm/config/faults.py): checked
+before the run, applied the same way by both runners (over Zenoh a crash is
+a real SIGKILL and a restart a real new process), bit for bit in lockstep."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_runtime import _comparable, _timeline
+
+from agents.byzantine import OFFSET_M, Liar
+from agents.fusion.replay import Replay, fold
+from swarm.cli import main
+from swarm.config import loader as scn
+from swarm.config.faults import FaultPlan
+from swarm.config.schema import ScenarioError
+from swarm.drivers.lockstep import run_inproc
+from swarm.drivers.runtime.launcher import open_swarm
+from swarm.protocol.records import Gimbal, Pose, RadioBundle, own_record
+from swarm.testing import at_step
+
+FAULTS = ('faults=[{at_s=3, kind="crash", uav="uav-2"}, {at_s=6, kind="restart", uav="uav-2"}, '
+          '{at_s=9, kind="freeze", uav="uav-1", for_s=2}, {at_s=1.5, kind="byzantine", uav="uav-1", what="false_detections"}]')
+SHORT = [FAULTS, "mission.duration_s=20", "network.loss=0.2"]
+
+
+@pytest.mark.parametrize("entry, path, words", [
+    ('{at_s=3, kind="restart", uav="uav-2"}', "faults[0].kind", "when it is live"),
+    ('{at_s=3, kind="freeze", uav="uav-2"}', "faults[0].for_s", "missing key"),
+    ('{at_s=3, kind="crash", uav="uav-9"}', "faults[0].uav", "no UAV 'uav-9'"),
+    ('{at_s=900, kind="crash", uav="uav-2"}', "faults[0].at_s", "past the mission's end"),
+    ('{at_s=3, kind="crash", uav="uav-2", what="wrong_pose"}', "faults[0].what", "not allowed"),
+    ('{at_s=3, kind="byzantine", uav="uav-2", what="lies"}', "faults[0].what", "one of"),
+])
+def test_a_bad_fault_entry_names_its_key(entry: str, path: str, words: str) -> None:
+    with pytest.raises(ScenarioError) as e:
+        scn.load(None, [f"faults=[{entry}]"])
+    assert e.value.path == path and words in e.value.message
+
+
+def test_the_plan_turns_seconds_into_steps() -> None:
+    plan = FaultPlan(scn.load(None, SHORT))
+    assert [(e.step, e.uav, e.event) for e in plan.events] == [
+        (5, "uav-1", "byzantine"), (10, "uav-2", "crash"), (20, "uav-2", "restart"), (30, "uav-1", "freeze"),
+        (37, "uav-1", "thaw")]
+    assert [k for k in range(40) if plan.away("uav-2", k)] == list(range(10, 20))
+    assert [k for k in range(40) if plan.away("uav-1", k)] == list(range(30, 37))
+    assert plan.lie("uav-1", 4) is None and plan.lie("uav-1", 5) == "false_detections"
+
+
+def test_in_process_the_schedule_takes_uavs_out_and_back() -> None:
+    sc = scn.load(None, SHORT)
+    result = run_inproc(sc)
+    present = {row["step"]: sorted(row["agents"]) for row in result.recorder.rows}
+    assert all(present[k] == ["uav-1"] for k in range(10, 20))
+    assert all(present[k] == ["uav-2"] for k in range(30, 37))
+    assert present[20] == present[40] == ["uav-1", "uav-2"]
+    summary = result.summary()
+    assert [(f["step"], f["uav"], f["event"]) for f in summary["faults"]] == [
+        (5, "uav-1", "byzantine"), (10, "uav-2", "crash"), (20, "uav-2", "restart"), (30, "uav-1", "freeze"),
+        (37, "uav-1", "thaw")]
+    assert summary["died"] == [{"id": "uav-2", "step": 10}]
+    # the restarted brain started empty at step 20: it holds no own record of before its crash
+    # that it did not get back by anti-entropy, and its map is the fold of what it holds
+    restarted = result.brains["uav-2"].fusion
+    assert isinstance(restarted, Replay)
+    held = list(restarted.store.records.values())
+    assert min(r.step for r in held if r.origin == "uav-2") == 20
+    last = result.recorder.steps - 1
+    np.testing.assert_array_equal(restarted.belief.q, fold(restarted.model, held, last).q)
+
+
+def test_a_frozen_uav_holds_its_place_and_keeps_its_brain() -> None:
+    sc = scn.load(None, SHORT)
+    rows = {row["step"]: row for row in run_inproc(sc).recorder.rows}
+    assert rows[29]["agents"]["uav-1"]["mode"] and "uav-1" not in rows[33]["agents"]
+    moved = [math.dist(rows[k]["uavs"]["uav-1"][:2], rows[k + 1]["uavs"]["uav-1"][:2]) for k in (28, 37)]
+    assert all(d > 1.0 for d in moved)  # it flies before and after the freeze
+
+
+def test_a_liar_tells_the_same_lie_every_time() -> None:
+    sc = scn.load(None, ['faults=[{at_s=0, kind="byzantine", uav="uav-1", what="wrong_pose"}]'])
+    liar = Liar(sc, "uav-1")
+    rec = own_record("uav-1", 7, Pose(500.0, 400.0, 200.0, 0.0), Gimbal(0.0, 0.0), np.array([[510.0, 420.0]]))
+    bundle = RadioBundle("uav-1", 7, rec.pose, "global_search", (rec,))
+    a, b = liar.lie(7, bundle), liar.lie(7, bundle)
+    shift = np.array([a.pose.x_m - 500.0, a.pose.y_m - 400.0])
+    assert OFFSET_M[0] <= float(np.hypot(*shift)) <= OFFSET_M[1]
+    np.testing.assert_allclose(a.records[0].detections, rec.detections + shift, atol=1e-3)
+    assert a.records[0].pose == b.records[0].pose and a.records[0].seq == rec.seq
+
+
+def test_a_phantom_target_becomes_a_track_of_the_others() -> None:
+    """``false_detections``: the liar's peer confirms a track where the ghost is;
+    the liar itself, folding its true observations, has none there."""
+    sc = scn.load(None, ['faults=[{at_s=0, kind="byzantine", uav="uav-1", what="false_detections"}]',
+                         "mission.duration_s=30"])
+    result = run_inproc(sc)
+    k = result.recorder.steps - 1
+    ghost = Liar(sc, "uav-1").ghost(k)
+    near = lambda uid: [t for t in result.brains[uid].confirmed_tracks() if math.dist(t.x[:2], ghost) < 50]  # noqa: E731
+    assert near("uav-2") and not near("uav-1")
+    clean = run_inproc(scn.load(None, ["mission.duration_s=30"]))
+    assert not [t for t in clean.brains["uav-2"].confirmed_tracks() if math.dist(t.x[:2], ghost) < 50]
+
+
+def test_faults_need_a_process_per_uav(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["run", "--agents-per-process", "2", "--set", FAULTS, "--out", str(tmp_path / "run")])
+    assert code == 2
+    assert "--agents-per-process" in capsys.readouterr().err
+    assert not (tmp_path / "run" / "summary.json").exists()
+
+
+async def test_over_zenoh_the_faults_are_real_and_give_the_inproc_bits(tmp_path: Path) -> None:
+    sc = scn.load(None, SHORT)
+    ref = run_inproc(sc)
+    async with open_swarm(sc, tmp_path, "lockstep") as live:
+        first = live.procs["uav-2"].pid
+        await live.wait_finished(240)
+        summary = live.summary()
+        assert live.procs["uav-2"].pid != first  # a new process
+        assert [p.returncode for p in live.ended] == [-9]  # the crashed one, killed by SIGKILL
+    assert _comparable(summary) == _comparable(json.loads(json.dumps(ref.summary())))
+    got = _timeline(tmp_path)
+    theirs = json.loads(json.dumps(ref.recorder.rows))
+    assert len(got) == len(theirs) == sc.mission.steps
+    for mine, ref_row in zip(got, theirs):
+        assert mine == ref_row, f"step {mine['step']} differs"
+    assert summary["bad_input"] == {}
+    assert (tmp_path / "logs" / "uav-2.2.log").exists()
+
+
+async def test_an_agent_killed_and_started_again_by_hand_rejoins(tmp_path: Path) -> None:
+    """Not on the schedule: a SIGKILL, then the same agent started again (same
+    id, same run): the world takes it back at the next step it begins, and
+    the summary lists the death and the rejoin with their steps."""
+    sc = scn.load(None, ["mission.duration_s=300"])
+    async with open_swarm(sc, tmp_path, "lockstep") as live:
+        await live.wait_until(at_step(100), 120)
+        live.kill("uav-2")
+        await live.procs["uav-2"].wait()
+        assert live.start_agent is not None
+        live.procs["uav-2"] = await live.start_agent("uav-2")
+        await live.wait_finished(240)
+        summary = live.summary()
+    events = [(f["uav"], f["event"]) for f in summary["faults"]]
+    assert events == [("uav-2", "died"), ("uav-2", "rejoined")]
+    died, back = (f["step"] for f in summary["faults"])
+    assert 100 <= died < back < sc.mission.steps
+    assert summary["steps"] == sc.mission.steps and summary["bad_input"] == {}
+    rows = {json.loads(line)["step"]: json.loads(line) for line in (tmp_path / "timeline.jsonl").read_text().splitlines()}
+    assert "uav-2" not in rows[died]["agents"] and "uav-2" in rows[back]["agents"]
+    assert "uav-2" in {a for a in summary["runtime"]["agent_busy_s"]}  # the new process's final map arrived
