@@ -13,10 +13,16 @@
     swarm world SCENARIO (--connect ENDPOINT | --listen ENDPOINT) [--run-id ID] [--out DIR]
     swarm agent --id UAV SCENARIO --connect ENDPOINT [--run-id ID]
 
-Exit status: 0 done, 1 the run (or a run of the sweep) failed, 2 bad input
-(scenario, sweep file or arguments, an output folder that cannot be written,
-a map too big for this machine's memory or, over Zenoh, for the wire: all
-checked before the first step, see swarm.drivers.preflight), 130 interrupted.
+Every verb takes -v (debug) or -q (warnings only), before or after it: the
+level of our loggers (swarm, agents, netem; not other libraries'), passed on
+to the world and agent processes that ``swarm run`` starts. ``swarm --version``
+prints the package's version and the git commit when run from a checkout.
+
+Exit status (also at the end of every verb's --help): 0 done, 1 the run (or
+a run of the sweep) failed, 2 bad input (scenario, sweep file or arguments,
+an output folder that cannot be written, a map too big for this machine's
+memory or, over Zenoh, for the wire: all checked before the first step, see
+swarm.drivers.preflight), 130 interrupted.
 """
 
 from __future__ import annotations
@@ -33,37 +39,85 @@ from swarm.config import loader as scn
 from swarm.config.schema import ScenarioError
 from swarm.config.types import Scenario
 from swarm.config.vocab import LAYOUTS, RUNNERS, TIME_MODES
-from swarm.drivers.runtime.common import LOG_FORMAT
+from swarm.drivers import console
 from swarm.sweep.spec import SweepError
 
 log = logging.getLogger("swarm")
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
+EPILOG = (f"exit status: 0 done, {EXIT_FAILED} failed (the run, a run of the sweep, a process of the swarm), "
+          f"{EXIT_BAD_INPUT} bad input (scenario, sweep file, arguments, an output folder that cannot be written, "
+          f"a map too big: checked before the first step), {EXIT_INTERRUPTED} interrupted (Ctrl-C, SIGTERM)")
+
+
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Each option's default at the end of its help, unless the help already says
+    it or there is none to say (None, False, an empty list)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "(default" in text or "%(default)" in text or action.default in (None, False, [], argparse.SUPPRESS):
+            return text
+        return super()._get_help_string(action) or text
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: computed when asked (git is called only then)."""
+
+    def __init__(self, option_strings: list[str], dest: str = argparse.SUPPRESS, help: str | None = None) -> None:
+        super().__init__(option_strings, dest=dest, default=argparse.SUPPRESS, nargs=0, help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> None:
+        from swarm.outputs.provenance import describe
+
+        print(describe())
+        parser.exit()
+
+
+class _Parser(argparse.ArgumentParser):
+    """The parser of ``swarm`` and of each verb (argparse makes the verbs' parsers
+    of the top one's class): defaults in the help, the exit statuses in the
+    epilog, and -v / -q, so they work after the verb too."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        kwargs.setdefault("formatter_class", _HelpFormatter)
+        kwargs.setdefault("epilog", EPILOG)
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        level = self.add_mutually_exclusive_group()
+        # SUPPRESS: a verb's parser leaves the level given before the verb alone
+        level.add_argument("-v", "--verbose", dest="log_level", action="store_const", const=logging.DEBUG,
+                           default=argparse.SUPPRESS,
+                           help="debug logging, in this process and the processes it starts (default: info)")
+        level.add_argument("-q", "--quiet", dest="log_level", action="store_const", const=logging.WARNING,
+                           default=argparse.SUPPRESS, help="warnings and errors only, here and in the processes it starts")
 
 
 def _add_scenario_args(p: argparse.ArgumentParser, required: bool) -> None:
     p.add_argument("scenario", nargs=None if required else "?", help="scenario TOML merged over the default")
-    p.add_argument("--seed", type=int, help="override the scenario's seed")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--seed", type=int, help="override the scenario's seed (default: the scenario's)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one scenario key, e.g. mission.duration_s=60 or 'uavs[0].altitude_m=200'; repeat")
 
 
 def _add_zenoh_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect", help="Zenoh endpoint of the router, e.g. tcp/127.0.0.1:7447")
     p.add_argument("--run-id", default="default", help="the run's id: keys are scoped by it")
-    p.add_argument("--mode", choices=TIME_MODES, default="lockstep")
+    p.add_argument("--mode", choices=TIME_MODES, default="lockstep", help="the time mode (DESIGN.md section 2)")
     p.add_argument("--zenoh-config", help="a Zenoh json5 config file (see deploy/)")
     p.add_argument("--watch-launcher", action="store_true", help=argparse.SUPPRESS)
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="swarm", description="UAV swarm search-and-track runtime")
-    p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    p = _Parser(prog="swarm", description="UAV swarm search-and-track runtime")
+    p.add_argument("--version", action=_VersionAction, help="print the version (and the git commit) and exit")
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a mission and write a run folder")
     _add_scenario_args(run, required=False)
-    run.add_argument("--runner", choices=RUNNERS, default="zenoh")
-    run.add_argument("--mode", choices=TIME_MODES, default="lockstep")
+    run.add_argument("--runner", choices=RUNNERS, default="zenoh",
+                     help="zenoh: a process per UAV and the world over Zenoh; inproc: all in this process")
+    run.add_argument("--mode", choices=TIME_MODES, default="lockstep",
+                     help="lockstep: reproducible to the bit; realtime: the wall clock, nobody waits (zenoh runner)")
     run.add_argument("--zenoh-config", help="a Zenoh json5 config file for every process of the run (see deploy/)")
     run.add_argument("--secure", action="store_true",
                      help="zenoh runner: mutual TLS and an access-control list, with fresh credentials in <run>/secrets")
@@ -74,7 +128,7 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("sweep", help="the sweep file (TOML)")
     sweep.add_argument("--out", help="the sweep's folder (default: sweeps/<name>)")
     sweep.add_argument("--jobs", type=int, help="parallel runs (default: all cores in process, 1 over Zenoh)")
-    sweep.add_argument("--runner", choices=RUNNERS, default="inproc")
+    sweep.add_argument("--runner", choices=RUNNERS, default="inproc", help="the runner of every run of the sweep")
     sweep.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler, e.g. tcp://host:8786")
     sweep.add_argument("--execute", metavar="MODULE:FUNCTION",
                        help="run FUNCTION(scenario, run_dir) -> summary instead of the runner's mission")
@@ -141,68 +195,23 @@ def _load(args: argparse.Namespace) -> Scenario:
     return scn.load(args.scenario, overrides)
 
 
-def _no_bus_options(args: argparse.Namespace) -> None:
-    """The in-process runner has no bus and no processes: their options would be ignored."""
-    from swarm.drivers.preflight import InputError
-
-    given = [flag for flag, on in (("--secure", args.secure), ("--zenoh-config", args.zenoh_config),
-                                   ("--agents-per-process", args.agents_per_process != 1)) if on]
-    if given:
-        raise InputError(given[0], "the in-process runner has no bus and no processes: use --runner zenoh")
-
-
-def _refusal(args: argparse.Namespace, sc: Scenario, out: Path) -> str | None:
-    """Why ``swarm run`` cannot start with these arguments (None if it can), checked
-    before the first step; a grid that the machine or the wire cannot take raises
-    ScenarioError."""
-    from swarm.drivers.preflight import InputError, check_run, check_zenoh_config
-
-    try:
-        if args.runner == "inproc" and args.mode != "lockstep":
-            raise InputError(f"--mode {args.mode}", "--runner inproc runs in lockstep only")
-        if args.runner == "inproc":
-            _no_bus_options(args)
-        if args.runner == "zenoh" and args.zenoh_config:
-            check_zenoh_config(args.zenoh_config)
-        check_run(sc, args.runner, out)
-    except InputError as e:
-        return str(e)
-    return None
-
-
 def cmd_run(args: argparse.Namespace) -> int:
+    from swarm.drivers.mission import refusal, run_mission
     from swarm.outputs.run_folder import default_run_dir, result_paragraph
 
     sc = _load(args)
     out = Path(args.out) if args.out else default_run_dir(sc)
-    refusal = _refusal(args, sc, out)
-    if refusal is not None:
-        print(f"swarm: {refusal}", file=sys.stderr)
+    how = (args.runner, args.mode, args.zenoh_config, args.agents_per_process, args.secure)
+    refused = refusal(sc, out, *how)
+    if refused is not None:
+        print(f"swarm: {refused}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    if args.runner == "inproc":
-        summary = _run_inproc(sc, out)
-    else:
-        from swarm.drivers.runtime.run import run_zenoh
-
-        zenoh_summary = asyncio.run(run_zenoh(sc, out, args.mode, args.zenoh_config, args.agents_per_process, args.secure))
-        if zenoh_summary is None:
-            return EXIT_FAILED
-        summary = zenoh_summary
+    summary = run_mission(sc, out, *how)
+    if summary is None:
+        return EXIT_FAILED
     print(result_paragraph(summary))
     print(f"Run folder: {out}")
     return EXIT_INTERRUPTED if summary.get("interrupted") else 0
-
-
-def _run_inproc(sc: Scenario, out: Path) -> dict:
-    from swarm.drivers.lockstep import run_inproc
-    from swarm.outputs.run_folder import write_run
-
-    result = run_inproc(sc)
-    summary = result.summary()
-    maps, footprints = result.final_maps_and_footprints()
-    rec = result.recorder
-    write_run(out, sc, summary, rec.rows, maps, footprints, rec.snapshots, rec.strip.dropped)
-    return summary
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -296,11 +305,7 @@ def cmd_router(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    logging.basicConfig(
-        level=logging.DEBUG if args.verbose else logging.INFO,
-        format=LOG_FORMAT,
-        stream=sys.stderr,
-    )
+    console.configure(getattr(args, "log_level", None))
     handlers = {"run": cmd_run, "sweep": cmd_sweep, "plot": cmd_plot, "scenario": cmd_scenario,
                 "bench": cmd_bench, "router": cmd_router, "deploy": cmd_deploy, "world": cmd_child, "agent": cmd_child}
     try:

@@ -23,6 +23,7 @@ BELOW_THE_DRIVERS = set(ALLOWED) | {"swarm.drivers"}
 ALLOWED["swarm.drivers"] = BELOW_THE_DRIVERS | {"netem"}
 ALLOWED["swarm.sweep"] = ALLOWED["swarm.drivers"] | {"swarm.sweep"}
 ALLOWED["swarm.bench"] = ALLOWED["swarm.sweep"] | {"swarm.bench"}
+ALLOWED["swarm.api"] = ALLOWED["swarm.sweep"] | {"swarm.api"}  # the notebooks' facade over the drivers and sweeps
 
 
 def _ring(module: str) -> str | None:

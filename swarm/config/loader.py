@@ -157,7 +157,13 @@ def raw_scenario(path: str | None = None) -> Raw:
 
 def load(path: str | None = None, overrides: Sequence[str] = ()) -> Scenario:
     """The default scenario, the file at ``path`` merged over it, then ``overrides``."""
-    raw = raw_scenario(path)
+    return load_table(_read(path) if path is not None else {}, overrides)
+
+
+def load_table(table: Raw, overrides: Sequence[str] = ()) -> Scenario:
+    """The default scenario, ``table`` (what a scenario file holds, as a dict;
+    left unmodified) merged over it, then ``overrides``."""
+    raw = _merge(tomllib.loads(default_text()), table)
     for item in overrides:
         apply_override(raw, item)
     scenario = from_dict(raw)

@@ -17,6 +17,7 @@ import numpy as np
 
 from swarm.config import loader as scn
 from swarm.config.types import Scenario
+from swarm.outputs.provenance import provenance
 
 if TYPE_CHECKING:
     from swarm.outputs.snapshots import SnapshotView
@@ -26,6 +27,7 @@ TIMELINE = "timeline.jsonl"
 SCENARIO = "scenario.toml"
 FIGURE = "mission.png"
 SNAPSHOTS = "snapshots.png"
+SNAPSHOT_MAPS = "snapshots.npz"
 
 
 def default_run_dir(sc: Scenario, root: str = "runs") -> Path:
@@ -66,11 +68,13 @@ def write_run(
     dropped_events: Sequence[str] = (),
 ) -> None:
     """Write the run folder; ``snapshots`` (the recorder's, ending with the
-    end) and the events it dropped make ``snapshots.png``."""
+    end) and the events it dropped make ``snapshots.png``, and their maps
+    ``snapshots.npz``. Both runners write here, so this is where the summary
+    gains the software's ``version`` and ``commit`` (:mod:`swarm.outputs.provenance`)."""
     from swarm.outputs.figures import (
         draw_mission,  # matplotlib: imported only when a figure is drawn
     )
-    from swarm.outputs.snapshots import draw_snapshots
+    from swarm.outputs.snapshots import draw_snapshots, write_snapshot_maps
 
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / SCENARIO, scn.to_toml(sc))
@@ -78,7 +82,8 @@ def write_run(
     draw_mission(str(out / FIGURE), sc, rows, maps, footprints)
     if snapshots:
         draw_snapshots(str(out / SNAPSHOTS), sc, rows, snapshots, dropped_events)
-    write_json_atomic(out / SUMMARY, summary)
+        write_snapshot_maps(out / SNAPSHOT_MAPS, snapshots)
+    write_json_atomic(out / SUMMARY, {**summary, **provenance()})
 
 
 LISTED_UP_TO = 8  # UAVs named one by one in the paragraph; a bigger swarm is counted by mode

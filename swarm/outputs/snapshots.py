@@ -1,10 +1,16 @@
-"""The strip of snapshots (the chapter's Figs. 14.6-14.8): ``snapshots.png``.
+"""The strip of snapshots (the chapter's Figs. 14.6-14.8): ``snapshots.png``,
+and the maps it shows: ``snapshots.npz``.
 
 One column per snapshot the recorder kept (``swarm.world.snapshots``: the
 first detection of any target, each mode switch, the end). Top: the mission
 (areas, UAV trails so far, footprints, true targets); below, one row per
 UAV: its probability map in a gray colormap (0 black, 0.5 gray, 1 white).
 matplotlib is imported only when the strip is drawn.
+
+``snapshots.npz`` holds every UAV's map at each snapshot's step (float64, as
+the UAV held it), one array per (step, UAV) named ``<step>.<uav id>``; a step
+with two snapshots (an event's and the end's) keeps the later one's, the
+end's final maps. :func:`read_snapshot_maps` reads it back.
 """
 
 from __future__ import annotations
@@ -12,6 +18,7 @@ from __future__ import annotations
 import os
 import textwrap
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -48,6 +55,28 @@ class SnapshotView(Protocol):
     def maps(self) -> Mapping[str, np.ndarray]: ...
     @property
     def modes(self) -> Mapping[str, str]: ...
+
+
+def write_snapshot_maps(path: Path, snapshots: Sequence[SnapshotView]) -> None:
+    """Every snapshot's maps to ``path`` (npz, compressed; atomically: a temporary file, then rename)."""
+    arrays = {f"{snap.step}.{uid}": np.asarray(q) for snap in snapshots for uid, q in snap.maps.items()}
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as f:
+        np.savez_compressed(f, **arrays)  # type: ignore[arg-type]
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def read_snapshot_maps(path: Path) -> dict[int, dict[str, np.ndarray]]:
+    """Step -> UAV id -> its map, from a file of :func:`write_snapshot_maps`; steps
+    in increasing order, ids in natural order."""
+    by_step: dict[int, dict[str, np.ndarray]] = {}
+    with np.load(path) as npz:
+        for name in npz.files:
+            step, _, uid = name.partition(".")
+            by_step.setdefault(int(step), {})[uid] = npz[name]
+    return {k: {u: by_step[k][u] for u in natural_sorted(by_step[k])} for k in sorted(by_step)}
 
 
 def draw_snapshots(

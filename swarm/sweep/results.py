@@ -24,7 +24,8 @@ so ``n`` counts only present values. ``all_found`` counts as 1 or 0: its mean
 is the fraction of runs that found every target.
 
 ``sweep.json``: the sweep file's content, its name, base, seeds and swept
-keys, the number of points and of runs (ok, failed) and the command's options.
+keys, the number of points and of runs (ok, failed), the command's options,
+and the software's ``version`` and ``commit`` (:mod:`swarm.outputs.provenance`).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ import statistics
 from pathlib import Path
 from typing import Any, Sequence
 
+from swarm.outputs.provenance import provenance
 from swarm.outputs.run_folder import write_json_atomic, write_text_atomic
 from swarm.sweep.jobs import Job
 from swarm.sweep.spec import Sweep, flatten
@@ -167,6 +169,7 @@ def write_results(out: Path, sweep: Sweep, jobs: Sequence[Job], options: dict[st
         "runs": counts,
         "options": options,
         "spec": json.loads(json.dumps(sweep.spec, default=str)),
+        **provenance(),
     })
     log.info("results of %d runs in %s", len(pairs), out)
     return counts

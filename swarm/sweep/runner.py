@@ -13,7 +13,6 @@ figure: throughput matters); :func:`execute_zenoh` runs the swarm of processes o
 
 from __future__ import annotations
 
-import asyncio
 import contextlib
 import io
 import logging
@@ -21,10 +20,11 @@ import threading
 import time
 import traceback
 from pathlib import Path
-from typing import Any, Coroutine
+from typing import Any
 
 from swarm.config import loader as scn
 from swarm.config.types import Scenario
+from swarm.drivers.mission import run_coroutine
 from swarm.outputs.run_folder import SUMMARY
 from swarm.sweep.jobs import Job, resolve
 
@@ -37,22 +37,6 @@ def execute_inproc(sc: Scenario, run_dir: Path | None = None) -> dict[str, Any]:
     from swarm.drivers.lockstep import run_inproc
 
     return run_inproc(sc, timeline=False).summary()
-
-
-class _ThreadLoop(asyncio.SelectorEventLoop):
-    """An event loop for a thread other than the main one (a Dask worker's): only
-    the main thread can take signals, so ``run_zenoh``'s stop signals are skipped
-    there and the worker stops the run instead."""
-
-    def add_signal_handler(self, sig: int, callback: Any, *args: Any) -> None:  # type: ignore[override]
-        log.debug("signal %s not handled: not the main thread", sig)
-
-
-def _run(coro: Coroutine[Any, Any, Any]) -> Any:
-    if threading.current_thread() is threading.main_thread():
-        return asyncio.run(coro)
-    with asyncio.Runner(loop_factory=_ThreadLoop) as runner:
-        return runner.run(coro)
 
 
 def execute_zenoh(sc: Scenario, run_dir: Path | None) -> dict[str, Any]:
@@ -69,7 +53,7 @@ def execute_zenoh(sc: Scenario, run_dir: Path | None) -> dict[str, Any]:
     buf = io.StringIO()
     main = threading.current_thread() is threading.main_thread()
     with contextlib.redirect_stderr(buf) if main else contextlib.nullcontext():
-        summary = _run(run_zenoh(sc, run_dir, "lockstep", None))
+        summary = run_coroutine(run_zenoh(sc, run_dir, "lockstep", None))
     if summary is None:
         raise RuntimeError(f"the swarm failed; logs in {run_dir / 'logs'}\n{buf.getvalue()[-STDERR_TAIL:]}")
     return summary

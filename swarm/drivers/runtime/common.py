@@ -17,7 +17,6 @@ from swarm.core.memo import keep
 from swarm.protocol import keys, wire
 
 log = logging.getLogger(__name__)
-LOG_FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"  # every process's log lines
 STEP_TIMEOUT_S = 30.0  # a lockstep wait longer than this is a failure, not a slow step
 STARTUP_TIMEOUT_S = 60.0
 HINT_AFTER_S = 5.0  # a start-up that waits this long says which runs the router has instead

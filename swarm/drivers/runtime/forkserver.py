@@ -13,7 +13,7 @@ fork that Zenoh is not loaded.
 The launcher talks to it by lines of JSON: on stdin, ``{"name", "log",
 "agent"}`` per agent process to start (``agent``: the fields of ``swarm
 agent``'s arguments: scenario, run_id, mode, watch_launcher, zenoh_config,
-connect, id); on stdout, ``{"name", "pid"}`` once started and ``{"name",
+connect, id; and log_level, the launcher's, or None); on stdout, ``{"name", "pid"}`` once started and ``{"name",
 "exit"}`` when it ends (a negative exit: killed by that signal, as
 ``asyncio.subprocess`` says it). The launcher's side is
 :mod:`swarm.drivers.runtime.forkserver_client`. The server leaves once its
@@ -27,7 +27,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import logging
 import os
 import signal
 import sys
@@ -36,7 +35,7 @@ import time
 from typing import Any
 
 from swarm.config import loader
-from swarm.drivers.runtime.common import LOG_FORMAT
+from swarm.drivers import console
 
 ORPHAN_GRACE_S = 2.0  # for children still running once stdin is closed to end on SIGTERM
 
@@ -57,7 +56,7 @@ def _child(fields: dict[str, Any], log_path: str) -> None:
     os.close(log)
     code = 1
     try:
-        logging.basicConfig(level=logging.INFO, format=LOG_FORMAT, stream=sys.stderr)
+        console.configure(fields.pop("log_level", None), sys.stderr)  # the launcher's level (-v, -q)
         from swarm.drivers.runtime.run import serve_child  # Zenoh loads here, in the child
 
         args = argparse.Namespace(**fields)

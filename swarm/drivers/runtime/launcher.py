@@ -4,7 +4,8 @@
 scenario into the run folder, starts the world as a Zenoh router listening
 on a free loopback port (multicast scouting off) and every agent as a client
 of it, each a fresh interpreter (``python -m swarm.cli world|agent``; never a
-fork of a process that has loaded Zenoh) logging into ``logs/<name>.log``,
+fork of a process that has loaded Zenoh) logging into ``logs/<name>.log``
+at the launcher's level (``-v``, ``-q``: :mod:`swarm.drivers.console`),
 then connects itself and declares the launcher's liveliness token (children
 started by it stop when it is gone). The :class:`LiveSwarm` it yields
 follows the world's progress messages, can wait for a condition on them,
@@ -35,6 +36,7 @@ from swarm.config import loader as scn
 from swarm.config.ids import natural_sorted
 from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
+from swarm.drivers.console import configured_level, level_flags
 from swarm.drivers.runtime.busplan import plan_bus
 from swarm.drivers.runtime.common import CONNECT_TIMEOUT_MS, BadInput
 from swarm.drivers.runtime.forkserver_client import ForkServer
@@ -222,12 +224,16 @@ class LiveSwarm:
 
 def _agent_argv(fields: dict[str, Any]) -> list[str]:
     """``swarm agent``'s command line for the fields of its arguments (what the fork server takes)."""
-    args = _child_args("agent", Path(fields["scenario"]), fields["run_id"], fields["mode"], fields["zenoh_config"])
+    args = _child_args("agent", Path(fields["scenario"]), fields["run_id"], fields["mode"], fields["zenoh_config"],
+                       fields["log_level"])
     return args + ["--connect", fields["connect"]] + [a for u in fields["id"] for a in ("--id", u)]
 
 
-def _child_args(kind: str, scenario_path: Path, run_id: str, mode: TimeMode, zenoh_config: str | None) -> list[str]:
-    args = [kind, str(scenario_path), "--run-id", run_id, "--mode", mode, "--watch-launcher"]
+def _child_args(kind: str, scenario_path: Path, run_id: str, mode: TimeMode, zenoh_config: str | None,
+                log_level: int | None = None) -> list[str]:
+    """``swarm world|agent``'s arguments; ``log_level`` (the launcher's, see
+    :mod:`swarm.drivers.console`) as ``-v`` or ``-q`` after the verb."""
+    args = [kind, str(scenario_path), "--run-id", run_id, "--mode", mode, "--watch-launcher", *level_flags(log_level)]
     if zenoh_config:
         args += ["--zenoh-config", zenoh_config]
     return args
@@ -268,7 +274,8 @@ async def open_swarm(
     live: LiveSwarm | None = None
     server: ForkServer | None = None
     try:
-        base = _child_args("world", scenario_path, run_id, mode, plan.config("world"))
+        level = configured_level()  # this process's -v / -q, passed on to every child
+        base = _child_args("world", scenario_path, run_id, mode, plan.config("world"), level)
         world_args = ["--listen", plan.listen, "--out", str(out), "--t0", repr(t0), "--launcher-pid", str(os.getpid())]
         procs["world"] = await spawn(out, "world", base + world_args)
         if os.environ.get(FORKSERVER_ENV, "1") != "0":
@@ -276,7 +283,7 @@ async def open_swarm(
             server = await ForkServer.start(str(log_path(out, "forkserver")))
         for name, hosted in hosts.items():
             fields = {"scenario": str(scenario_path), "run_id": run_id, "mode": mode, "watch_launcher": True,
-                      "zenoh_config": plan.config(name), "connect": plan.connect, "id": hosted}
+                      "zenoh_config": plan.config(name), "connect": plan.connect, "id": hosted, "log_level": level}
             if server is not None:
                 procs[name] = await server.fork(name, fields, str(log_path(out, name)))
             else:

@@ -15,6 +15,7 @@ from typing import Any, Sequence
 from swarm.bus.zenoh_bus import SessionError, ZenohBus, listen_endpoints, make_config
 from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
+from swarm.drivers.console import StatusLine
 from swarm.drivers.runtime.common import CONNECT_TIMEOUT_MS, install_stop_signals
 from swarm.drivers.runtime.launcher import ProcessFailed, open_swarm
 from swarm.outputs.run_folder import default_run_dir
@@ -23,11 +24,12 @@ log = logging.getLogger(__name__)
 
 
 class ProgressLine:
-    """One live line on a terminal; a log line every 10 % elsewhere."""
+    """One live line on a terminal (log lines clear and redraw it:
+    :class:`~swarm.drivers.console.StatusLine`); a log line every 10 % elsewhere."""
 
     def __init__(self, steps: int) -> None:
         self.steps = steps
-        self.tty = sys.stderr.isatty()
+        self.line = StatusLine(sys.stderr)
         self.last_decile = -1
 
     def __call__(self, p: dict[str, Any]) -> None:
@@ -35,16 +37,14 @@ class ProgressLine:
             f"step {p['step']}/{self.steps}  t = {p['t_s']:.1f} s  "
             f"targets found {len(p['found'])}/{p['targets']}  agents alive {len(p['alive'])}"
         )
-        if self.tty:
-            sys.stderr.write("\r" + text + "   ")
-            sys.stderr.flush()
+        if self.line.tty:
+            self.line.show(text)
         elif (decile := 10 * p["step"] // max(self.steps, 1)) > self.last_decile:
             self.last_decile = decile
             log.info("%s", text)
 
     def close(self) -> None:
-        if self.tty:
-            sys.stderr.write("\n")
+        self.line.close()
 
 
 async def run_zenoh(
