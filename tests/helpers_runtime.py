@@ -18,7 +18,7 @@ from swarm.protocol.messages import AgentReport, CmdMessage, FinalMessage
 from swarm.protocol.records import Command, Gimbal, ObsRecord, Pose, RadioBundle
 
 DROPPED_RE = re.compile(r"dropped a bad (\w+) message \((\w+)\)")
-NOT_COMPARED = ("wall_time_s", "runtime", "bad_input")
+NOT_COMPARED = ("wall_time_s", "runtime", "bad_input", "version", "commit")  # the last two: summary.json's only (write_run)
 
 
 # ------------------------------------------------------------ run folders

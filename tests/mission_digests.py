@@ -1,5 +1,6 @@
 """Whole-mission digests of seven scenarios, in process: sha256 of the
-timeline and of the summary (less its wall-clock fields). Run before and
+timeline and of the summary (less its wall-clock fields and the software's
+version and commit). Run before and
 after a change that must keep every bit:  .venv/bin/python tests/mission_digests.py
 (the ids name the cases; one or more may be given)."""
 
@@ -26,7 +27,7 @@ CASES: dict[str, list[str]] = {
     "fleet-32": ["fleet.count=32", 'fleet.layout="line"', "network.loss=0.3", "network.range_m=600",
                  "mission.duration_s=60"],
 }
-WALL = {"wall_time_s", "runtime"}
+WALL = {"wall_time_s", "runtime", "version", "commit"}  # not the mission's bits: the clock's, the software's
 
 
 def digest(case: list[str], root: Path) -> tuple[str, str]:

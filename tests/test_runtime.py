@@ -21,7 +21,7 @@ from swarm.config import loader as scn
 from swarm.drivers.lockstep import run_inproc
 from swarm.drivers.runtime.launcher import ProcessFailed, open_swarm
 
-NOT_COMPARED = ("wall_time_s", "runner", "runtime", "bad_input")
+NOT_COMPARED = ("wall_time_s", "runner", "runtime", "bad_input", "version", "commit")  # the last two: summary.json's only
 
 
 def _timeline(folder: Path) -> list[dict[str, Any]]:
