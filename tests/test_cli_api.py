@@ -96,7 +96,7 @@ def test_a_bad_run_is_refused_before_it_starts(tmp_path: Path) -> None:
 
 def test_a_sweep_loads_as_its_two_tables(tmp_path: Path) -> None:
     file = tmp_path / "tiny.toml"
-    file.write_text(f'seeds = 2\n[set]\n"mission.duration_s" = 6\n[grid]\n"network.loss" = [0.0, 0.5]\n')
+    file.write_text('seeds = 2\n[set]\n"mission.duration_s" = 6\n[grid]\n"network.loss" = [0.0, 0.5]\n')
     out = tmp_path / "out"
     assert main(["sweep", str(file), "--out", str(out), "--jobs", "1"]) == 0
     s = api.load_sweep(out)
@@ -113,3 +113,11 @@ def test_without_pandas_the_error_names_the_extra(monkeypatch: pytest.MonkeyPatc
     assert not (tmp_path / "r").exists()  # refused before the mission
     with pytest.raises(ImportError, match="analysis"):
         api.load_run(tmp_path)
+
+
+async def test_a_zenoh_run_from_a_running_event_loop_as_in_a_notebook(tmp_path: Path) -> None:
+    z = api.run(None, "mission.duration_s=3", runner="zenoh", seed=2, out=tmp_path / "z")  # blocks this loop, as Jupyter's
+    ref = api.run(None, "mission.duration_s=3", seed=2, out=tmp_path / "i")
+    assert z.summary["runner"] == "zenoh" and z.summary["steps"] == 10
+    assert z.timeline.equals(ref.timeline)  # the same bits, step by step
+    assert [a["map_sha256"] for a in z.summary["agents"]] == [a["map_sha256"] for a in ref.summary["agents"]]

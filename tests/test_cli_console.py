@@ -104,3 +104,29 @@ def test_on_a_terminal_the_progress_is_one_line_rewritten(logger: logging.Logger
     shown = screen(term.getvalue())
     assert shown[0] == "WARNING a bad message dropped"
     assert shown[1].startswith("step 3/50  t = 0.9 s  targets found 1/3") and shown[2:] == [""]
+
+
+def test_a_line_off_the_terminal_leaves_the_terminals_line_coordinated(logger: logging.Logger) -> None:
+    term = FakeTerminal()
+    _attach(logger, term)
+    sweep = StatusLine(term)
+    sweep.show("sweep loss: 1/4 runs")
+    run = StatusLine(io.StringIO())  # a run of the sweep whose stderr is a buffer
+    run.show("step 3/20")
+    run.close()
+    logger.warning("run 2 failed")
+    assert screen(term.getvalue()) == ["WARNING run 2 failed", "sweep loss: 1/4 runs"]
+
+
+def test_the_sweeps_progress_is_redrawn_after_a_log_line(logger: logging.Logger) -> None:
+    from swarm.sweep.progress import Progress
+
+    term = FakeTerminal()
+    _attach(logger, term)
+    progress = Progress("loss", 4, 0, term)
+    progress.update(True)
+    logger.warning("run 2 failed")
+    progress.update(False)
+    progress.close()
+    shown = screen(term.getvalue())
+    assert shown[0] == "WARNING run 2 failed" and shown[1].startswith("sweep loss: 2/4 runs, 1 failed") and shown[2:] == [""]

@@ -43,8 +43,8 @@ def _is_tty(stream: TextIO) -> bool:
 class StatusLine:
     """One line rewritten in place on a terminal; nothing on any other stream.
     The :class:`ConsoleHandler` writing to the same stream clears and redraws it
-    around each log line. Only one status line at a time is coordinated: the
-    last one opened."""
+    around each log line. One status line at a time is coordinated: the last
+    opened on a terminal (a run's inside a sweep's); closed, the one before it again."""
 
     active: StatusLine | None = None
 
@@ -53,7 +53,9 @@ class StatusLine:
         self.tty = _is_tty(self.stream)
         self.text = ""  # what is on screen now ("" once cleared or closed)
         self.lock = threading.RLock()
-        StatusLine.active = self
+        self._before: StatusLine | None = None
+        if self.tty:
+            self._before, StatusLine.active = StatusLine.active, self
 
     def show(self, text: str) -> None:
         """Put ``text`` on the line, in place of what was there."""
@@ -81,7 +83,7 @@ class StatusLine:
                 self.stream.flush()
                 self.text = ""
             if StatusLine.active is self:
-                StatusLine.active = None
+                StatusLine.active = self._before
 
     def _blank(self) -> None:
         if self.text:

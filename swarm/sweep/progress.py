@@ -1,6 +1,7 @@
 """The sweep's progress on stderr.
 
-On a terminal one line is rewritten in place at every finished run; anywhere
+On a terminal one line is rewritten in place at every finished run (a log
+line clears it and draws it again: :class:`~swarm.drivers.console.StatusLine`); anywhere
 else (a log file, CI) a log line is written at most every ``EVERY_S`` seconds
 and once at the end. The estimate of the time left is the mean time per run
 finished in this pass (so runs done in an earlier pass do not skew it) times
@@ -13,6 +14,8 @@ import logging
 import sys
 import time
 from typing import TextIO
+
+from swarm.drivers.console import StatusLine
 
 log = logging.getLogger(__name__)
 EVERY_S = 5.0
@@ -33,8 +36,8 @@ class Progress:
 
     def __init__(self, name: str, total: int, done_before: int, stream: TextIO | None = None) -> None:
         self.name, self.total, self.done_before = name, total, done_before
-        self.stream = stream or sys.stderr
-        self.tty = self.stream.isatty()
+        self.line = StatusLine(stream or sys.stderr)
+        self.tty = self.line.tty
         self.finished = self.failed = 0
         self.started = time.monotonic()
         self.last_log = self.started
@@ -52,15 +55,13 @@ class Progress:
         self.finished += 1
         self.failed += not ok
         if self.tty:
-            self.stream.write(f"\r{self.text()}\x1b[K")
-            self.stream.flush()
+            self.line.show(self.text())
         elif time.monotonic() - self.last_log >= EVERY_S:
             self.last_log = time.monotonic()
             log.info("%s", self.text())
 
     def close(self) -> None:
         if self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
+            self.line.close()
         else:
             log.info("%s", self.text())
