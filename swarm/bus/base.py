@@ -4,7 +4,12 @@ Two implementations of one interface: ``swarm.bus.memory.MemoryBus`` (one
 process, no sockets) and ``swarm.bus.zenoh_bus.ZenohBus`` (Eclipse Zenoh). Every
 subscription is a :class:`Subscription`: a bounded queue on the event loop
 with an explicit overflow policy, filled without ever blocking the
-producer, so one slow consumer never stalls another key.
+producer, so one slow consumer never stalls another key. A subscription may
+have an admission filter (``admit``: key and payload -> keep it?), which the
+bus calls before queuing, on the producer's thread (Zenoh's, for
+``ZenohBus``): it must be cheap, thread-safe and never block. It is what
+keeps a flood on a key from filling the queue with copies and pushing the
+real message out (``swarm.drivers.runtime.admission``).
 
 Key expressions follow Zenoh's: chunks separated by ``/``, ``*`` matches one
 chunk, ``**`` any number of chunks.
@@ -17,6 +22,9 @@ import enum
 from abc import ABC, abstractmethod
 from collections import deque
 from dataclasses import dataclass
+from typing import Callable
+
+Admit = Callable[[str, bytes], bool]  # (key, payload) -> queue it? Runs on the producer's thread
 
 
 class Overflow(enum.Enum):
@@ -107,8 +115,11 @@ class Bus(ABC):
         maxsize: int = 1024,
         overflow: Overflow = Overflow.DROP_OLDEST,
         notify: asyncio.Event | None = None,
+        admit: Admit | None = None,
     ) -> Subscription:
-        """Samples of every key matching ``key_expr``, from now on."""
+        """Samples of every key matching ``key_expr``, from now on; only those
+        that ``admit`` keeps, if given (called before queuing, on the
+        producer's thread)."""
 
     @abstractmethod
     def declare_token(self, key: str) -> Token:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import asyncio
 
-from swarm.bus.base import Bus, Overflow, Sample, Subscription, Token
+from swarm.bus.base import Admit, Bus, Overflow, Sample, Subscription, Token
 
 
 def key_matches(key_expr: str, key: str) -> bool:
@@ -41,13 +41,13 @@ class MemoryBus(Bus):
     """All subscribers in this process; delivery is immediate and in order."""
 
     def __init__(self) -> None:
-        self._subs: list[tuple[str, Subscription]] = []
+        self._subs: list[tuple[str, Subscription, Admit | None]] = []
         self._watches: list[tuple[str, Subscription]] = []
         self._tokens: dict[str, int] = {}  # key -> tokens declared on it; alive while > 0 (as Zenoh)
 
     def put(self, key: str, payload: bytes) -> None:
-        for expr, sub in list(self._subs):
-            if key_matches(expr, key):
+        for expr, sub, admit in list(self._subs):
+            if key_matches(expr, key) and (admit is None or admit(key, payload)):
                 sub.offer(Sample(key, payload))
 
     def subscribe(
@@ -56,9 +56,10 @@ class MemoryBus(Bus):
         maxsize: int = 1024,
         overflow: Overflow = Overflow.DROP_OLDEST,
         notify: asyncio.Event | None = None,
+        admit: Admit | None = None,
     ) -> Subscription:
         sub = Subscription(maxsize, overflow, notify)
-        self._subs.append((key_expr, sub))
+        self._subs.append((key_expr, sub, admit))
         return sub
 
     def declare_token(self, key: str) -> Token:
@@ -87,7 +88,7 @@ class MemoryBus(Bus):
                 sub.offer(Sample(key, b"", alive))
 
     async def aclose(self) -> None:
-        for _, sub in self._subs + self._watches:
+        for sub in [s for _, s, _ in self._subs] + [s for _, s in self._watches]:
             sub.closed = True
         self._subs.clear()
         self._watches.clear()

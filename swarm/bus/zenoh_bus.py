@@ -2,8 +2,9 @@
 
 Zenoh calls our handlers on its own threads. A handler does one thing: hand
 the sample to the event loop with ``loop.call_soon_threadsafe`` into the
-subscription's bounded queue (see :class:`swarm.bus.Subscription`); it never
-blocks and never calls Zenoh. Publishers are declared once per key, reliable
+subscription's bounded queue (see :class:`swarm.bus.Subscription`), if the
+subscription's admission filter, called first on that thread, keeps it; it
+never blocks and never calls Zenoh. Publishers are declared once per key, reliable
 and with ``CongestionControl.BLOCK`` so that lockstep traffic is never
 dropped silently at the sender. Sessions are opened with explicit endpoints
 and multicast scouting off, and always closed (a process that exits with
@@ -19,7 +20,7 @@ from typing import Any, Mapping, Sequence
 
 import zenoh
 
-from swarm.bus.base import Bus, Overflow, Sample, Subscription, Token
+from swarm.bus.base import Admit, Bus, Overflow, Sample, Subscription, Token
 
 log = logging.getLogger(__name__)
 SessionError = zenoh.ZError  # a session that cannot open: no router there, or refused (TLS)
@@ -124,11 +125,14 @@ class ZenohBus(Bus):
         maxsize: int = 1024,
         overflow: Overflow = Overflow.DROP_OLDEST,
         notify: asyncio.Event | None = None,
+        admit: Admit | None = None,
     ) -> Subscription:
         sub = Subscription(maxsize, overflow, notify)
 
         def handler(s: zenoh.Sample) -> None:
-            self._handoff(sub, Sample(str(s.key_expr), s.payload.to_bytes()))
+            key, payload = str(s.key_expr), s.payload.to_bytes()
+            if admit is None or admit(key, payload):
+                self._handoff(sub, Sample(key, payload))
 
         self._declared.append(self.session.declare_subscriber(key_expr, handler))
         self._subs.append(sub)

@@ -41,6 +41,7 @@ from swarm.config import loader as scn
 from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
 from swarm.drivers.radio import NetemRadio, counters_to_wire
+from swarm.drivers.runtime.admission import QUEUE, Gate
 from swarm.drivers.runtime.common import (
     HINT_AFTER_S,
     STARTUP_TIMEOUT_S,
@@ -92,10 +93,15 @@ class RadioHub:
         self.events: list[asyncio.Event] = []
         self.feeds: dict[str, _Feed] = {}
         fan = _FanOut(self.events)
-        self.subs = [(u, bus.subscribe(keys.radio(run_id, u), 1 << 16, Overflow.DROP_NEWEST, fan)) for u in uav_ids]
+        self.gates = {u: Gate("radio", [u]) for u in uav_ids}  # a flood is refused once for all hosted agents
+        self.subs = [(u, bus.subscribe(keys.radio(run_id, u), 1 << 16, Overflow.DROP_NEWEST, fan, self.gates[u]))
+                     for u in uav_ids]
 
-    def join(self, uav_id: str, notify: asyncio.Event) -> _Feed:
+    def join(self, uav_id: str, notify: asyncio.Event, bad: BadInput) -> _Feed:
         self.events.append(notify)
+        for u, gate in self.gates.items():
+            if u != uav_id:  # each hosted agent counts what its peers' gates refuse, as if alone
+                bad.watch(gate)
         feed = self.feeds[uav_id] = _Feed(self)
         return feed
 
@@ -148,10 +154,11 @@ class Agent:
         self.stepped_q: np.ndarray | None = None  # the map at the end of the last step, when prepared past it
         self.stop_step: int | None = None  # the world's last step + 1, when it ends the run
         n = self.notify
-        self.obs_sub = bus.subscribe(keys.obs(run_id, uav_id), 64, Overflow.DROP_NEWEST, n)
+        self.obs_sub = bus.subscribe(keys.obs(run_id, uav_id), QUEUE, Overflow.DROP_NEWEST, n, self.bad.gate("obs", [uav_id]))
         # one subscription per peer: an agent does not hear (and decode) its own bundles
-        self.radio_subs: list[Subscription] | list[_Feed] = [hub.join(uav_id, n)] if hub is not None else [
-            bus.subscribe(keys.radio(run_id, u.id), 1 << 16, Overflow.DROP_NEWEST, n) for u in sc.uavs if u.id != uav_id
+        self.radio_subs: list[Subscription] | list[_Feed] = [hub.join(uav_id, n, self.bad)] if hub is not None else [
+            bus.subscribe(keys.radio(run_id, u.id), 1 << 16, Overflow.DROP_NEWEST, n, self.bad.gate("radio", [u.id]))
+            for u in sc.uavs if u.id != uav_id
         ]
         self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
         self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))

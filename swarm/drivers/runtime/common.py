@@ -10,10 +10,11 @@ import resource
 import signal
 import sys
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Iterable
 
 from swarm.bus.base import Bus, Sample, Subscription
 from swarm.core.memo import keep
+from swarm.drivers.runtime.admission import FLOOD, Gate, Watch
 from swarm.protocol import keys, wire
 
 log = logging.getLogger(__name__)
@@ -58,20 +59,49 @@ class SharedDecodes:
         return got
 
 
-@dataclass
 class BadInput:
     """Counts the messages dropped at the inbound boundary, per key kind and cause;
-    logs the first of each kind."""
+    logs the first of each kind. The gates it watches (:meth:`gate`) refuse
+    floods before queuing, on Zenoh's threads; their counts join these
+    (``<kind>/flood``) when they are read and at every decode."""
 
-    counts: dict[str, int] = field(default_factory=dict)
+    def __init__(self, shared: SharedDecodes | None = None) -> None:
+        self._counts: dict[str, int] = {}
+        self.shared = shared  # agents hosted in one process decode each radio payload once
+        self._watch = Watch()
+        self._gates: list[tuple[str, Gate, list[int]]] = []  # (kind, gate, [refusals already counted])
 
-    def drop(self, kind: str, cause: str, detail: str) -> None:
+    @property
+    def counts(self) -> dict[str, int]:
+        self.absorb()
+        return self._counts
+
+    def drop(self, kind: str, cause: str, detail: str, n: int = 1) -> None:
         name = f"{kind}/{cause}"
-        if name not in self.counts:
+        if name not in self._counts:
             log.warning("dropped a bad %s message (%s): %s; further ones are only counted", kind, cause, detail)
-        self.counts[name] = self.counts.get(name, 0) + 1
+        self._counts[name] = self._counts.get(name, 0) + n
 
-    shared: SharedDecodes | None = None  # agents hosted in one process decode each radio payload once
+    def gate(self, kind: str, names: Iterable[str]) -> Gate:
+        """A new admission filter for a subscription to keys of ``kind`` named ``names``, watched."""
+        return self.watch(Gate(kind, names))
+
+    def watch(self, gate: Gate) -> Gate:
+        """Count what ``gate`` refuses (gates shared by hosted agents: each counts it, as if alone)."""
+        gate.watchers.append(self._watch)
+        self._gates.append((gate.kind, gate, [gate.refused]))
+        return gate
+
+    def absorb(self) -> None:
+        """The gates' refusals since the last look, into the counts (on the loop's thread)."""
+        if not self._watch.dirty:
+            return
+        self._watch.dirty = False
+        for kind, gate, taken in self._gates:
+            n = gate.refused - taken[0]
+            if n > 0:
+                taken[0] += n
+                self.drop(kind, FLOOD, f"{n} beyond {gate.extras_per_step} extras a step, refused before queuing", n)
 
     def sane(self, kind: str, check: Callable[..., None], *args: Any) -> bool:
         """``check(*args)``, a semantic check of a decoded message
@@ -87,6 +117,7 @@ class BadInput:
     def decode(self, kind: wire.Kind, sample: Sample, claimed: Callable[[Any], str] | None = None) -> Any | None:
         """The decoded message, or None (counted) if it is bad or if the name it
         claims is not the one its key ends with."""
+        self.absorb()
         try:
             if kind == "radio" and self.shared is not None:
                 msg = self.shared.decode(sample.payload)

@@ -73,7 +73,8 @@ class WorldProcess:
         self.cmds: dict[str, CmdMessage] = {}
         self.finals: dict[str, FinalMessage] = {}
         n = self.notify
-        self.cmd_sub = bus.subscribe(keys.all_of(run_id, "cmd"), 1 << 14, Overflow.DROP_NEWEST, n)
+        self.cmd_sub = bus.subscribe(keys.all_of(run_id, "cmd"), 1 << 14, Overflow.DROP_NEWEST, n,
+                                     self.bad.gate("cmd", self.uavs))
         self.final_sub = bus.subscribe(keys.all_of(run_id, "final"), 256, Overflow.DROP_NEWEST, n)
         self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
         self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))

@@ -1,0 +1,142 @@
+"""The admission gate (swarm.drivers.runtime.admission), alone and on the
+in-memory bus: the first message of each step for a key's name is always
+admitted, a flood of anything else is admitted only up to a budget a step,
+and what it refuses is counted in the boundary's bad input as <kind>/flood."""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import threading
+
+import helpers_runtime as h
+import numpy as np
+
+from swarm.bus.base import Overflow
+from swarm.bus.memory import MemoryBus
+from swarm.drivers.runtime.admission import EXTRAS_PER_STEP, QUEUE, WINDOW_STEPS, Gate, header
+from swarm.drivers.runtime.common import BadInput
+from swarm.protocol import keys, wire
+from swarm.protocol.messages import Hello, ObsMessage
+from swarm.protocol.records import Gimbal, Pose
+
+RUN = "gate-test"
+E = EXTRAS_PER_STEP
+
+
+def _obs(uav: str, step: int) -> bytes:
+    msg = ObsMessage(uav, step, Pose(900.0, 800.0, 150.0, 0.2), Gimbal(0.0, 0.3), np.zeros((0, 2)), ("uav-1", "uav-2"))
+    return wire.encode_obs(msg)
+
+
+def test_the_header_is_read_from_every_kind_with_a_step() -> None:
+    assert header(_obs("uav-1", 7)) == ("obs", "uav-1", 7)
+    assert header(wire.encode_radio(h.radio_bundle("uav-2", 12), 1.0)) == ("radio", "uav-2", 12)
+    assert header(wire.encode_cmd(h.cmd_message("uav-1", 3))) == ("cmd", "uav-1", 3)
+    assert header(wire.encode_hello(Hello("uav-2"))) == ("hello", "uav-2", None)
+    assert header(b"\xc1 not msgpack") is None
+    assert header(h.mutate(_obs("uav-1", 7), lambda m: m.update(v=99))) is None
+    assert header(h.mutate(_obs("uav-1", 7), lambda m: m.update(s=-1))) is None
+
+
+def test_the_first_of_each_step_passes_and_copies_only_up_to_the_budget() -> None:
+    gate = Gate("obs", ["uav-1"])
+    key = keys.obs(RUN, "uav-1")
+    assert gate(key, _obs("uav-1", 0))
+    copies = [gate(key, _obs("uav-1", 0)) for _ in range(1000)]
+    assert copies == [True] * E + [False] * (1000 - E)
+    assert gate(key, _obs("uav-1", 1)), "the real observation of the next step, after the flood"
+    assert gate(key, _obs("uav-1", 0)), "a new step renews the budget"
+    assert (gate.admitted, gate.refused) == (1 + E + 1 + 1, 1000 - E)
+
+
+def test_far_steps_other_names_and_garbage_are_extras() -> None:
+    gate = Gate("obs", ["uav-1"])
+    key = keys.obs(RUN, "uav-1")
+    extras = [_obs("uav-1", WINDOW_STEPS + 5), _obs("uav-2", 0), b"garbage", wire.encode_cmd(h.cmd_message("uav-1", 0))]
+    assert all(gate(key, p) for p in extras)  # within the budget: the boundary counts each with its own cause
+    assert gate.admitted == len(extras) and gate.refused == 0
+    assert gate(key, _obs("uav-1", 0)), "none of them took step 0's slot"
+
+
+def test_a_far_step_cannot_move_the_window() -> None:
+    gate = Gate("obs", ["uav-1"], extras_per_step=0)
+    key = keys.obs(RUN, "uav-1")
+    assert not gate(key, _obs("uav-1", 2**40))
+    assert [gate(key, _obs("uav-1", k)) for k in range(5)] == [True] * 5
+
+
+def test_greetings_pass_once_per_key_and_repeats_are_not_bad_input() -> None:
+    gate = Gate("radio", ["uav-2"])
+    key = keys.radio(RUN, "uav-2")
+    hello = wire.encode_hello(Hello("uav-2"))
+    assert [gate(key, hello) for _ in range(5000)] == [True] + [False] * 4999
+    assert (gate.refused, gate.redundant) == (0, 4999)
+    assert gate(key, wire.encode_radio(h.radio_bundle("uav-2", 0), 1.0))
+
+
+def test_keys_naming_nobody_of_the_run_share_one_budget() -> None:
+    gate = Gate("cmd", ["uav-1", "uav-2"])
+    got = [gate(keys.cmd(RUN, f"intruder-{i}"), wire.encode_cmd(h.cmd_message(f"intruder-{i}", 0))) for i in range(500)]
+    assert sum(got) == E and gate.refused == 500 - E
+    assert gate(keys.cmd(RUN, "uav-1"), wire.encode_cmd(h.cmd_message("uav-1", 0)))
+
+
+def test_the_gate_is_thread_safe() -> None:
+    gate = Gate("radio", ["uav-1"])
+    key = keys.radio(RUN, "uav-1")
+    copy = wire.encode_radio(h.radio_bundle("uav-1", 0), 1.0)
+    gate(key, copy)
+
+    def flood() -> None:
+        for _ in range(2000):
+            gate(key, copy)
+
+    threads = [threading.Thread(target=flood) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert (gate.admitted, gate.refused) == (1 + E, 8000 - E)
+
+
+def test_refusals_join_the_bad_input_counts() -> None:
+    bad = BadInput()
+    gate = bad.gate("obs", ["uav-1"])
+    key = keys.obs(RUN, "uav-1")
+    for _ in range(100 + E):
+        gate(key, _obs("uav-1", 3))
+    assert bad.counts == {"obs/flood": 99}  # the first was step 3's slot, E more were extras
+    for _ in range(10):
+        gate(key, _obs("uav-1", 3))
+    assert bad.counts == {"obs/flood": 109}
+    other = BadInput()
+    other.watch(gate)  # a second reader (hosted agents) counts from when it began to watch
+    gate(key, _obs("uav-1", 3))
+    assert (bad.counts, other.counts) == ({"obs/flood": 110}, {"obs/flood": 1})
+
+
+def test_a_flood_on_the_memory_bus_leaves_the_real_message_in_the_queue() -> None:
+    async def main() -> list[int]:
+        bus = MemoryBus()
+        bad = BadInput()
+        key = keys.obs(RUN, "uav-1")
+        sub = bus.subscribe(key, QUEUE, Overflow.DROP_NEWEST, None, bad.gate("obs", ["uav-1"]))
+        bus.put(key, _obs("uav-1", 0))
+        for _ in range(20_000):
+            bus.put(key, _obs("uav-1", 0))
+        bus.put(key, _obs("uav-1", 1))
+        got = [wire.decode("obs", s.payload).step for s in sub.drain()]
+        assert sub.dropped == 0 and bad.counts == {"obs/flood": 20_000 - E}
+        await bus.aclose()
+        return got
+
+    got = asyncio.run(main())
+    assert got == [0] * (1 + E) + [1]
+
+
+def test_a_bundle_with_a_spoofed_name_is_not_a_slot() -> None:
+    gate = Gate("radio", ["uav-1"], extras_per_step=0)
+    bundle = dataclasses.replace(h.radio_bundle("uav-1", 0), sender="uav-2")
+    assert not gate(keys.radio(RUN, "uav-1"), wire.encode_radio(bundle, 1.0))
+    assert gate(keys.radio(RUN, "uav-1"), wire.encode_radio(h.radio_bundle("uav-1", 0), 1.0))
