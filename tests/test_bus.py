@@ -167,3 +167,13 @@ async def test_liveliness_two_tokens_on_one_key_like_zenoh() -> None:
     assert watch.drain() == []  # the other token still holds the key
     second.undeclare()
     assert watch.drain() == [Sample("swarm/r/alive/uav-1", b"", False)]
+
+
+async def test_alive_now_names_the_tokens_alive() -> None:
+    bus = MemoryBus()
+    token = bus.declare_token("swarm/r/alive/world")
+    bus.declare_token("swarm/other/alive/world")
+    assert await bus.alive_now("swarm/r/alive/world") == ["swarm/r/alive/world"]
+    token.undeclare()
+    assert await bus.alive_now("swarm/r/alive/world") == []
+    assert await bus.alive_now("swarm/*/alive/world") == ["swarm/other/alive/world"]

@@ -4,6 +4,7 @@ with a wrong run id says which runs the router has."""
 
 from __future__ import annotations
 
+import asyncio
 import json
 import subprocess
 import sys
@@ -15,6 +16,7 @@ from swarm.testing import RouterProcess
 
 WAIT_S = 90.0  # generous; the hint comes after HINT_AFTER_S (5 s)
 ORPHAN_EXIT_S = 10.0  # a liveness bound for a loaded machine, a third of the step timeout
+REFUSAL_S = 30.0  # a refusal at start-up, not the 60 s start-up timeout of a world that waits for its agents
 
 
 def _start(argv: list[str], log: Path) -> subprocess.Popen[bytes]:
@@ -138,3 +140,48 @@ def test_a_second_process_with_the_same_uav_id_is_refused(zenoh_router: RouterPr
     assert "uav-2 of run twice is alive already" in logs["uav-2-again"].read_text()
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["bad_input"] == {} and summary["died"] == []  # it put nothing on the run's keys
+
+
+def _world_alive(endpoint: str, run: str) -> bool:
+    """Whether the router knows a world of ``run`` (a liveliness query from a session of our own)."""
+    from swarm.bus.zenoh_bus import ZenohBus, make_config
+    from swarm.protocol import keys
+
+    async def ask() -> bool:
+        bus = ZenohBus.open(make_config("client", connect=[endpoint]))
+        try:
+            return bool(await bus.alive_now(keys.alive(run, "world")))
+        finally:
+            await bus.aclose()
+
+    return asyncio.run(ask())
+
+
+def test_a_second_world_with_the_same_run_id_is_refused(zenoh_router: RouterProcess, tmp_path: Path) -> None:
+    sc = tmp_path / "scenario.toml"
+    sc.write_text(scn.to_toml(scn.load(None, ["mission.duration_s=30"])))
+    common = ["--connect", zenoh_router.endpoint, "--run-id", "taken"]
+    logs = {n: tmp_path / f"{n}.log" for n in ("world", "world-again", "uav-1", "uav-2")}
+    procs = {"world": _start(["world", str(sc), *common, "--out", str(tmp_path / "run")], logs["world"])}
+    try:
+        _until(lambda: _world_alive(zenoh_router.endpoint, "taken"), procs, logs, "the first world to be alive")
+        procs["world-again"] = _start(["world", str(sc), *common, "--out", str(tmp_path / "run-again")],
+                                      logs["world-again"])
+        started = time.monotonic()
+        _until(lambda: procs["world-again"].poll() is not None, procs, logs, "the second world to exit")
+        took_s = time.monotonic() - started
+        assert procs["world"].poll() is None, "the first world is gone"
+        procs |= {u: _start(["agent", str(sc), "--id", u, *common], logs[u]) for u in ("uav-1", "uav-2")}
+        _until(lambda: all(p.poll() is not None for p in procs.values()), procs, logs, "the run to end")
+    finally:
+        _end(procs)
+    codes = {n: p.returncode for n, p in procs.items()}
+    assert codes == {"world": 0, "world-again": 2, "uav-1": 0, "uav-2": 0}, codes
+    assert took_s < REFUSAL_S, f"the second world took {took_s:.1f} s to refuse"
+    said = [line for line in logs["world-again"].read_text().splitlines() if " ERROR " in line]
+    assert len(said) == 1 and said[0].endswith(
+        "run id taken is in use on this router by another world: choose another --run-id"), said
+    assert "refus" not in logs["world"].read_text()
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["steps"] == 100 and not summary["interrupted"] and summary["bad_input"] == {}
+    assert not (tmp_path / "run-again").exists()

@@ -266,3 +266,19 @@ async def test_clean_shutdown_does_not_hang_at_exit(
         pytest.fail("the child hung at exit after bus.aclose() (it is SIGKILLed at teardown)")
     assert code == 0
     assert await next_liveliness(watch, key, timeout_s=8) is False  # aclose undeclared its token
+
+
+async def test_alive_now_asks_the_router(zenoh_bus_factory: BusFactory) -> None:
+    a, b = zenoh_bus_factory(), zenoh_bus_factory()
+    key = "swarm/test-now/alive/world"
+    assert await b.alive_now(key) == []
+    token = a.declare_token(key)
+    a.declare_token("swarm/test-other/alive/world")
+    async with asyncio.timeout(10):  # a declaration reaches the router a moment after it returns
+        while await b.alive_now(key) != [key]:  # noqa: ASYNC110 (a query, not an event)
+            await asyncio.sleep(0.02)
+    token.undeclare()
+    async with asyncio.timeout(10):
+        while await b.alive_now(key):  # noqa: ASYNC110 (a query, not an event)
+            await asyncio.sleep(0.02)
+    assert await b.alive_now("swarm/*/alive/world") == ["swarm/test-other/alive/world"]

@@ -131,5 +131,11 @@ class Bus(ABC):
         starting with the tokens alive now."""
 
     @abstractmethod
+    async def alive_now(self, key_expr: str, timeout_s: float = 5.0) -> list[str]:
+        """The keys of the liveliness tokens matching ``key_expr`` that are alive
+        now (as the router knows them, over Zenoh), sorted; whatever answered
+        within ``timeout_s``."""
+
+    @abstractmethod
     async def aclose(self) -> None:
         """Undeclare everything and close."""

@@ -76,6 +76,9 @@ class MemoryBus(Bus):
         self._watches.append((key_expr, sub))
         return sub
 
+    async def alive_now(self, key_expr: str, timeout_s: float = 5.0) -> list[str]:
+        return sorted(k for k in self._tokens if key_matches(key_expr, k))
+
     def _release(self, key: str) -> None:
         self._tokens[key] -= 1
         if self._tokens[key] == 0:

@@ -153,6 +153,15 @@ class ZenohBus(Bus):
         self._subs.append(sub)
         return sub
 
+    async def alive_now(self, key_expr: str, timeout_s: float = 5.0) -> list[str]:
+        """A liveliness query, in a worker thread (its replies are waited for)."""
+
+        def query() -> list[str]:
+            replies = self.session.liveliness().get(key_expr, timeout=timeout_s)
+            return sorted({str(r.ok.key_expr) for r in replies if r.ok is not None})
+
+        return await asyncio.to_thread(query)
+
     async def aclose(self) -> None:
         """Undeclare everything, then close the session, whatever fails on the
         way (an open session with callbacks declared hangs the exit)."""

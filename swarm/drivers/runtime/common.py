@@ -208,6 +208,22 @@ class RunCheck:
             t.undeclare()
 
 
+RUN_QUERY_TIMEOUT_S = 5.0  # a liveliness query of the router at start-up: answered in milliseconds
+
+
+async def run_id_taken(bus: Bus, run: str) -> str | None:
+    """Why a world may not start with run id ``run`` on this router (None if it
+    may): another world of that run id is alive there. Asked before this world
+    declares any token of its own. What else is detectable is refused by
+    :class:`RunCheck` already: agents of the run alive with another scenario.
+    Agents past step 0 of a world that has gone are not there to find: they
+    stop as soon as its token is gone. Two worlds started within the same few
+    milliseconds may both pass (a query, then a token: not atomic)."""
+    if await bus.alive_now(keys.alive(run, "world"), RUN_QUERY_TIMEOUT_S):
+        return f"run id {run} is in use on this router by another world: choose another --run-id"
+    return None
+
+
 async def wait_for(
     notify: asyncio.Event,
     ready: Callable[[], bool],

@@ -41,6 +41,7 @@ from swarm.drivers.runtime.common import (
     RuntimeFailure,
     install_stop_signals,
     max_rss_mib,
+    run_id_taken,
     wait_for,
 )
 from swarm.outputs.run_folder import write_run
@@ -360,6 +361,9 @@ async def run_world(
     sc: Scenario, run_id: str, bus: Bus, mode: TimeMode, out: Path, t0_wall_s: float = 0.0, watch_launcher: bool = False,
     launcher_pid: int | None = None,
 ) -> int:
+    if (taken := await run_id_taken(bus, run_id)) is not None:  # before this world declares any token
+        log.error("world: refusing the run: %s", taken)
+        return 2
     world = WorldProcess(sc, run_id, bus, mode, out, t0_wall_s, watch_launcher, launcher_pid)
     install_stop_signals(world.stop, world.notify)
     try:
