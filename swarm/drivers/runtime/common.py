@@ -101,7 +101,8 @@ class BadInput:
             n = gate.refused - taken[0]
             if n > 0:
                 taken[0] += n
-                self.drop(kind, FLOOD, f"{n} beyond {gate.extras_per_step} extras a step, refused before queuing", n)
+                extra = gate.extras_per_step
+                self.drop(kind, FLOOD, f"{n} refused before queuing (more than {extra} a step besides the first)", n)
 
     def sane(self, kind: str, check: Callable[..., None], *args: Any) -> bool:
         """``check(*args)``, a semantic check of a decoded message
