@@ -101,8 +101,8 @@ def _flood(bus: ZenohBus, run_id: str, real: dict[str, bytes]) -> float:
     return time.perf_counter() - t0
 
 
-async def _run(sc: Scenario, out: Path, dirty: bool) -> dict[str, float]:
-    async with open_swarm(sc, out, "lockstep") as live:
+async def _run(sc: Scenario, out: Path, dirty: bool, per_process: int = 1) -> dict[str, float]:
+    async with open_swarm(sc, out, "lockstep", agents_per_process=per_process) as live:
         facts: dict[str, float] = {}
         if dirty:
             await live.wait_until(lambda p: p["step"] >= FLOOD_AT, timeout_s=WAIT_S)
@@ -120,18 +120,20 @@ async def _run(sc: Scenario, out: Path, dirty: bool) -> dict[str, float]:
         return facts
 
 
-@pytest.fixture(scope="module")
-def runs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, dict[str, float]]:
-    root = tmp_path_factory.mktemp("flood")
+def _runs(root: Path, per_process: int) -> tuple[Path, Path, dict[str, float]]:
     sc = scn.load(None, OVERRIDES)
     assert sc.mission.steps == STEPS and sorted(u.id for u in sc.uavs) == ["uav-1", "uav-2"]
-    asyncio.run(_run(sc, root / "clean", dirty=False))
-    facts = asyncio.run(_run(sc, root / "dirty", dirty=True))
+    asyncio.run(_run(sc, root / "clean", False, per_process))
+    facts = asyncio.run(_run(sc, root / "dirty", True, per_process))
     return root / "clean", root / "dirty", facts
 
 
-def test_the_flooded_run_equals_a_clean_one(runs: tuple[Path, Path, dict[str, float]]) -> None:
-    clean, dirty, _ = runs
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, dict[str, float]]:
+    return _runs(tmp_path_factory.mktemp("flood"), 1)
+
+
+def _assert_equal_runs(clean: Path, dirty: Path) -> None:
     got, ref = h.summary(dirty), h.summary(clean)
     assert got["steps"] == STEPS and not got["interrupted"] and got["died"] == []
     assert h.timeline(dirty) == h.timeline(clean)
@@ -139,8 +141,7 @@ def test_the_flooded_run_equals_a_clean_one(runs: tuple[Path, Path, dict[str, fl
     assert ref["bad_input"] == {}
 
 
-def test_every_flooded_message_is_counted_once(runs: tuple[Path, Path, dict[str, float]]) -> None:
-    _, dirty, facts = runs
+def _assert_counted_once(dirty: Path, facts: dict[str, float]) -> None:
     bad = h.summary(dirty)["bad_input"]
     for kind, (_, causes) in FLOODED.items():
         mine = {name: n for name, n in bad.items() if name.startswith(f"{kind}/")}
@@ -149,6 +150,23 @@ def test_every_flooded_message_is_counted_once(runs: tuple[Path, Path, dict[str,
         assert mine.get(f"{kind}/flood", 0) > FLOOD // 2, (kind, mine)  # most never reached a queue
     assert set(bad) <= set().union(*(c for _, c in FLOODED.values()))
     assert facts["step_after"] < STEPS, "the flood was over only after the run"
+
+
+def test_the_flooded_run_equals_a_clean_one(runs: tuple[Path, Path, dict[str, float]]) -> None:
+    clean, dirty, _ = runs
+    _assert_equal_runs(clean, dirty)
+
+
+def test_every_flooded_message_is_counted_once(runs: tuple[Path, Path, dict[str, float]]) -> None:
+    _, dirty, facts = runs
+    _assert_counted_once(dirty, facts)
+
+
+def test_agents_hosted_in_one_process_are_flooded_as_if_alone(tmp_path: Path) -> None:
+    """Two agents in one process share one gate per radio key (the radio hub): the same results and counts."""
+    clean, dirty, facts = _runs(tmp_path, 2)
+    _assert_equal_runs(clean, dirty)
+    _assert_counted_once(dirty, facts)
 
 
 def test_each_process_logs_each_cause_once_and_raises_nothing(runs: tuple[Path, Path, dict[str, float]]) -> None:
