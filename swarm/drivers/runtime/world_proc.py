@@ -42,6 +42,7 @@ from swarm.drivers.runtime.common import (
     RuntimeFailure,
     install_stop_signals,
     max_rss_mib,
+    run_id_taken,
     wait_for,
 )
 from swarm.outputs.run_folder import write_run
@@ -78,7 +79,8 @@ class WorldProcess:
         self.after_settle: list[FaultEvent] = []  # lockstep: crashes and freezes done once the step is settled
         self.finals: dict[str, FinalMessage] = {}
         n = self.notify
-        self.cmd_sub = bus.subscribe(keys.all_of(run_id, "cmd"), 1 << 14, Overflow.DROP_NEWEST, n)
+        self.cmd_sub = bus.subscribe(keys.all_of(run_id, "cmd"), 1 << 14, Overflow.DROP_NEWEST, n,
+                                     self.bad.gate("cmd", self.uavs, lambda: self.side.step))
         self.final_sub = bus.subscribe(keys.all_of(run_id, "final"), 256, Overflow.DROP_NEWEST, n)
         self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
         self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))
@@ -423,6 +425,9 @@ async def run_world(
     sc: Scenario, run_id: str, bus: Bus, mode: TimeMode, out: Path, t0_wall_s: float = 0.0, watch_launcher: bool = False,
     launcher_pid: int | None = None,
 ) -> int:
+    if (taken := await run_id_taken(bus, run_id)) is not None:  # before this world declares any token
+        log.error("world: refusing the run: %s", taken)
+        return 2
     world = WorldProcess(sc, run_id, bus, mode, out, t0_wall_s, watch_launcher, launcher_pid)
     install_stop_signals(world.stop, world.notify)
     try:
