@@ -105,10 +105,12 @@ class AgentBrain:
 
     # --- the step ----------------------------------------------------------
     def step(
-        self, step: int, pose: Pose, gimbal: Gimbal, detections: np.ndarray, inbox: Sequence[RadioBundle]
+        self, step: int, pose: Pose, gimbal: Gimbal, detections: np.ndarray, inbox: Sequence[RadioBundle],
+        seq: int | None = None,
     ) -> tuple[Command, RadioBundle]:
+        """``seq``: the number of this step's own record (the world's count; None: the step)."""
         self.hear(inbox)
-        own = own_record(self.id, step, pose, gimbal, detections)
+        own = own_record(self.id, step, pose, gimbal, detections, seq)
         self.lost += [(step, tid) for tid in self.fusion.observe(step, own)]
         self.search.note(step, [(self.id, step, own.pose), *self._peers()])
         command = self._decide(step, pose, own.detections)

@@ -7,20 +7,24 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Any, Mapping
 
 import numpy as np
 import pytest
 from test_runtime import _comparable, _timeline
 
+from agents.brain import AgentBrain
 from agents.byzantine import OFFSET_M, Liar
 from agents.fusion.replay import Replay, fold
+from agents.fusion.store import Key
 from swarm.cli import main
 from swarm.config import loader as scn
 from swarm.config.faults import FaultPlan
 from swarm.config.schema import ScenarioError
-from swarm.drivers.lockstep import run_inproc
+from swarm.config.types import Scenario
+from swarm.drivers.lockstep import RunResult, run_inproc
 from swarm.drivers.runtime.launcher import open_swarm
-from swarm.protocol.records import Gimbal, Pose, RadioBundle, own_record
+from swarm.protocol.records import Gimbal, ObsRecord, Pose, RadioBundle, own_record
 from swarm.testing import at_step
 
 FAULTS = ('faults=[{at_s=3, kind="crash", uav="uav-2"}, {at_s=6, kind="restart", uav="uav-2"}, '
@@ -155,3 +159,56 @@ async def test_an_agent_killed_and_started_again_by_hand_rejoins(tmp_path: Path)
     rows = {json.loads(line)["step"]: json.loads(line) for line in (tmp_path / "timeline.jsonl").read_text().splitlines()}
     assert "uav-2" not in rows[died]["agents"] and "uav-2" in rows[back]["agents"]
     assert "uav-2" in {a for a in summary["runtime"]["agent_busy_s"]}  # the new process's final map arrived
+
+
+RESTART = 'faults=[{at_s=30, kind="crash", uav="uav-2"}, {at_s=60, kind="restart", uav="uav-2"}]'
+
+
+def _records_and_snapshots(sc: Scenario, every: int, since: int) -> tuple[RunResult, dict[Key, ObsRecord], dict[int, Any]]:
+    records: dict[Key, ObsRecord] = {}
+    snaps: dict[int, Any] = {}
+
+    def watch(k: int, brains: Mapping[str, AgentBrain]) -> None:
+        for b in brains.values():
+            own = b.fusion._own  # type: ignore[attr-defined]
+            records[(own.origin, own.seq)] = own
+        if k >= since and k % every == 0 and "uav-2" in brains:
+            f = brains["uav-2"].fusion
+            assert isinstance(f, Replay)
+            snaps[k] = (f.belief.q.copy(), f.holdings(), f.store_size())
+
+    return run_inproc(sc, watch=watch), records, snaps
+
+
+def test_a_restarted_uav_re_converges_and_blocks_no_compaction() -> None:
+    """After its restart at step 200 the restarted UAV's map equals, bit for
+    bit, the oracle's fold of every record it counts as held (those below its
+    floor included, which it never had) within 75 steps (22.5 s: the refill
+    forgets them), and stays equal; no store grows (the dead UAV's silence
+    and the restarted one's floor block nobody's compaction for long)."""
+    sc = scn.load(None, [RESTART, "mission.duration_s=300"])
+    result, records, snaps = _records_and_snapshots(sc, 25, 200)
+    model = result.brains["uav-2"].fusion.model
+    differing = {}
+    for k, (q, held, _) in sorted(snaps.items()):
+        oracle = fold(model, [r for key, r in records.items() if key in held], k)
+        differing[k] = int((q != oracle.q).sum())
+    after = [k for k in differing if k > 200 and differing[k] == 0]
+    assert after and after[0] - 200 <= 75, differing
+    assert all(differing[k] == 0 for k in differing if k >= after[0]), differing
+    survivor = result.brains["uav-1"].fusion
+    assert isinstance(survivor, Replay)
+    bound = survivor.book.gone_after + 2 * survivor.checkpoint_every  # records kept while a UAV may come back
+    assert max(n for k, (_, _, (n, _)) in snaps.items() if k >= 300) < bound  # records stored: compacted
+    assert survivor.store_size()[0] < bound
+
+
+def test_a_uav_that_dies_for_good_blocks_no_compaction() -> None:
+    """It blocks it for ``forget_after`` steps (it might be cut off, not dead, and
+    catch up when heard again), then no more."""
+    sc = scn.load(None, ['faults=[{at_s=30, kind="crash", uav="uav-2"}]', "mission.duration_s=400"])
+    survivor = run_inproc(sc).brains["uav-1"].fusion
+    assert isinstance(survivor, Replay)
+    assert 100 + survivor.book.forget_after < sc.mission.steps - 200
+    bound = survivor.book.gone_after + 2 * survivor.checkpoint_every  # records kept while a UAV may come back
+    assert survivor.store_size()[0] < bound and survivor.stats["compactions"] > 40

@@ -41,6 +41,9 @@ from swarm.core.memo import keep
 from swarm.protocol.records import Digest, ObsRecord
 
 MAX_DOUBLINGS = 2  # of the resend interval of a record a peer may hold above a gap
+# a peer silent for FORGET_FACTOR x gone_after steps (4 min at 0.3 s) no longer blocks compaction: a UAV that
+# died costs that much memory; one cut off for longer comes back from a floor (Replay's restart), not caught up
+FORGET_FACTOR = 10
 BIG = 1 << 62  # a watermark no record reaches: "holds everything" (a UAV of its own records)
 COLUMN_CACHE = 64  # digests' origin tuples whose column indices are kept
 
@@ -54,6 +57,7 @@ class PeerBook:
         self.resend_after, self.relay_grace = resend_after, relay_grace
         self.head_resend_after = max(1, resend_after // 2)
         self.gone_after = resend_after << (MAX_DOUBLINGS + 1)
+        self.forget_after = FORGET_FACTOR * self.gone_after  # silent this long: dead, for compaction
         self.names: list[str] = []
         self.ix: dict[str, int] = {}
         self.W = np.full((0, 0), -1, np.int64)  # peer x origin -> watermark heard (max)
@@ -214,22 +218,44 @@ class PeerBook:
         return self.resend_after << min(self.tries.get(key, 1) - 1, MAX_DOUBLINGS)
 
     # -- compaction -------------------------------------------------------------
-    def held_by_everyone(self, store: RecordStore) -> int | None:
-        """b: every record of a step <= b is held by every UAV (None: unknown)."""
+    def held_by_everyone(self, store: RecordStore, step: int) -> int | None:
+        """b: every record of a step <= b is held by every UAV (None: unknown).
+        An origin that has been silent for ``forget_after`` steps, of which no
+        UAV's digest goes past everyone's watermark and nothing is held above
+        it, bounds b only to ``step - gone_after`` (a restart of it sends
+        records of later steps); and a peer silent for that long is left
+        out (if it comes back, it starts from a floor: ``Replay``'s restart).
+        A UAV that died blocks compaction for ``forget_after`` steps; one
+        cut off for less catches up on everything when heard again."""
         peers = np.array([self.ix[p] for p in self.uav_ids if p != self.id], dtype=np.intp)
         if not all(self.known[p] for p in peers):
             return None  # a UAV never heard from blocks compaction
+        peers = peers[step - self.heard[peers] <= self.forget_after]
         origins = sorted(set(store.wm) | set(self.uav_ids))
         cols = np.array([self.index(o) for o in origins], dtype=np.intp)
         theirs = self.W[np.ix_(peers, cols)].min(axis=0).tolist() if len(peers) else [BIG] * len(origins)
         b: int | None = None
         for origin, n_peers in zip(origins, theirs):
             n = min(store.wm.get(origin, -1), n_peers)
+            if n >= 0 and self._finished(origin, n, store, peers, step):
+                # all it sent is held by everyone; if it comes back (a restart), its records are of
+                # steps after now, and reach this UAV within gone_after steps: keep those foldable
+                b = step - self.gone_after if b is None else min(b, step - self.gone_after)
+                continue
             rec = store.records.get((origin, n))
             if n < 0 or rec is None:
                 return None  # nothing of this origin held by everyone, or at most the base
             b = rec.step if b is None else min(b, rec.step)
         return b
+
+    def _finished(self, origin: str, n: int, store: RecordStore, peers: np.ndarray, step: int) -> bool:
+        """Whether ``origin`` has sent its last record, seq ``n``, which everyone holds."""
+        o = self.index(origin)
+        if origin == self.id or (self.is_heard[o] and step - int(self.heard[o]) <= self.forget_after):
+            return False
+        if store.above.get(origin) or store.wm.get(origin, -1) > n or (len(peers) and int(self.W[peers, o].max()) > n):
+            return False
+        return True
 
     def forget(self, dropped: list[Key], store: RecordStore) -> None:
         """Compaction dropped these records from ``store``."""

@@ -108,6 +108,23 @@ below without a pass over records x peers), the checkpoints
   Compaction is tried at the steps that are multiples of
   ``checkpoint_every`` (a pass scans the store).
 
+* **Restart.** A brain whose first step is not step 0 was restarted (the
+  schedule's ``restart``, or an agent started again by hand): its store is
+  empty. (So is, for the records of the steps it sat out, one that was
+  frozen for longer than ``forget_after`` steps: its peers left it out of
+  their compaction meanwhile; it is treated the same.) CHOICE: it does not ask for the history before it (its peers have
+  compacted most of it away, and the chapter's refill forgets a seen cell
+  in seconds): the digest of the first peer's bundle it hears becomes its
+  floor (:meth:`RecordStore.adopt`: every record it counts is held, as if
+  compacted), so its digest does not block anyone's compaction, and it
+  folds every record it holds above it. Its own records go on without a gap
+  (the world numbers them, ``WorldSide.seq_of``). Its map is the fold of
+  what it holds; the records of the last minutes before its restart fade
+  out of the oracle's map as the refill forgets them, and from then on the
+  two are equal bit for bit (``tests/test_faults.py`` measures how long).
+  A UAV that died and is not back blocks nobody's compaction once it has
+  been silent for ``forget_after`` steps (:meth:`PeerBook.held_by_everyone`).
+
 ``observe(k)`` returns the ids of the confirmed tracks that the fold deleted
 on its advance over the steps new to the belief (k - 1 to k when observe is
 called every step). The fold is replayed step by step, so this holds after
@@ -204,6 +221,7 @@ class Replay:
         # checkpoints: copies of the belief at the end of a step, never mutated
         self._kept = Checkpoints(checkpoint_every, checkpoints, dense_steps)
         self._view: tuple[int, list[Track]] = (-1, [])  # the confirmed tracks at the end of step k - 1
+        self._floor_pending = False  # restarted: the first bundle heard sets the floor (ingest)
         self.stats = {"appended": 0, "rollbacks": 0, "replayed_steps": 0, "duplicates": 0, "stale": 0, "compactions": 0}
 
     @property
@@ -215,6 +233,9 @@ class Replay:
     def ingest(self, bundle: RadioBundle) -> None:
         if bundle.sender == self.id:
             return
+        if self._floor_pending:  # a restarted UAV's floor: what its first peer heard holds (the module's docstring)
+            self._floor_pending = False
+            self.store.adopt(bundle.digest)
         self._note_pose(bundle.sender, bundle.step, bundle.pose)
         self.book.hear(bundle.sender, bundle.step, bundle.digest)
         for rec in bundle.records:
@@ -226,6 +247,8 @@ class Replay:
             raise ValueError(f"own record ({own.origin!r}, step {own.step}) is not {self.id!r}'s of step {step}")
         if step < self._done:
             raise ValueError(f"the belief is at step {self._done}: cannot observe step {step}")
+        if (self._done < 0 and step > 0) or step - self._done > self.book.forget_after:  # a restart, a long freeze
+            self._floor_pending = True
         self._add(own)
         self._own = own
         return self.fold_to(step)
@@ -399,7 +422,7 @@ class Replay:
     # -- compaction ----------------------------------------------------------
     def _compact(self) -> None:
         self._kept.settle_pending(self.belief)
-        b = self.book.held_by_everyone(self.store)
+        b = self.book.held_by_everyone(self.store, self._done)
         s0 = None if b is None else self._kept.rebase(b)
         if s0 is None:
             return

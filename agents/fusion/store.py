@@ -81,6 +81,24 @@ class RecordStore:
         else:
             bisect.insort(seqs, rec.seq)
 
+    def adopt(self, digest: Digest) -> None:
+        """Count as held (as if compacted away) every record a peer's digest
+        says it holds contiguously: a restarted UAV's floor (see
+        ``Replay.ingest``). What is stored stays; duplicates of the rest are
+        recognised."""
+        for origin, n in zip(digest.origins, digest.seqs.tolist()):
+            if origin not in self._at:
+                self._new_origin(origin)
+            if n <= self.wm[origin]:
+                continue
+            above = self.above[origin]
+            above -= {s for s in above if s <= n}
+            while n + 1 in above:
+                above.remove(n + 1)
+                n += 1
+            self.wm[origin] = n
+            self._wm_arr[self._at[origin]] = n
+
     def _new_origin(self, origin: str) -> None:
         self.wm[origin] = -1
         self.above[origin] = set()

@@ -133,7 +133,7 @@ def _one_step(k: int, side: WorldSide, brains: dict[str, AgentBrain], radio: Rad
     for uid in live:
         obs = observations[uid]
         brain = brains[uid]
-        cmd, bundle = brain.step(k, obs.pose, obs.gimbal, obs.detections, radio.deliver(k, uid))
+        cmd, bundle = brain.step(k, obs.pose, obs.gimbal, obs.detections, radio.deliver(k, uid), side.seq_of(uid))
         size = radio.send(k, bundle, positions)
         commands[uid] = cmd
         with_map = side.recorder.metric_step(k)

@@ -58,6 +58,7 @@ class ObsMessage:
     gimbal: Gimbal
     detections: np.ndarray  # (N, 2)
     live: tuple[str, ...]  # the UAVs that stepped at this UAV's last step: whose bundles of it this step waits for
+    seq: int | None = None  # the number of its record of this step (None: the step), see WorldSide.seq_of
 
 
 @dataclass(frozen=True)

@@ -168,8 +168,12 @@ class Command:
     tilt_rad: float
 
 
-def own_record(uav_id: str, step: int, pose: Pose, gimbal: Gimbal, detections: np.ndarray) -> ObsRecord:
-    """A UAV's record of one step: one a step, so its sequence number is the step.
+def own_record(
+    uav_id: str, step: int, pose: Pose, gimbal: Gimbal, detections: np.ndarray, seq: int | None = None
+) -> ObsRecord:
+    """A UAV's record of one step: one a step, numbered by the world (``seq``:
+    how many records of this UAV came before it; the step itself when the UAV
+    never sat a fault out, and the default).
 
     CHOICE: its numbers are rounded to float32 (at most 0.25 mm at 2.5 km,
     1e-7 rad), so the wire carries them in half the bytes and every holder,
@@ -182,4 +186,4 @@ def own_record(uav_id: str, step: int, pose: Pose, gimbal: Gimbal, detections: n
     dets = np.asarray(detections, dtype=float).reshape(-1, 2)
     if len(dets):
         dets = dets.astype(np.float32).astype(float)
-    return ObsRecord(uav_id, step, step, Pose(*r[:4]), Gimbal(r[4], r[5]), dets)
+    return ObsRecord(uav_id, step if seq is None else seq, step, Pose(*r[:4]), Gimbal(r[4], r[5]), dets)

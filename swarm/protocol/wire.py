@@ -124,7 +124,8 @@ def _pack(kind: str, body: dict[str, Any]) -> bytes:
 
 def encode_obs(m: ObsMessage) -> bytes:
     body = {"u": m.uav, "s": m.step, "p": _pose(m.pose), "g": _gimbal(m.gimbal), "d": _points(m.detections)}
-    return _pack("obs", {**body, "l": list(m.live)})
+    extra = {"q": m.seq} if m.seq is not None and m.seq != m.step else {}  # a record number apart from the step
+    return _pack("obs", {**body, "l": list(m.live), **extra})
 
 
 def encode_cmd(m: CmdMessage) -> bytes:
@@ -276,8 +277,9 @@ def _bundle_pose(m: dict[str, Any], sender: str, step: int, records: tuple[ObsRe
 
 def _dobs(m: dict[str, Any]) -> ObsMessage:
     live = tuple(_str(x, "live") for x in _list(m["l"], "live"))
+    seq = _int(m["q"], "seq") if "q" in m else None
     return ObsMessage(
-        _str(m["u"], "uav"), _int(m["s"], "step"), _dpose(m["p"]), _dgimbal(m["g"]), _dpoints(m["d"]), live
+        _str(m["u"], "uav"), _int(m["s"], "step"), _dpose(m["p"]), _dgimbal(m["g"]), _dpoints(m["d"]), live, seq
     )
 
 

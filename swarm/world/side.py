@@ -43,6 +43,7 @@ class WorldSide:
         self.model = model or BeliefModel.from_scenario(scenario)
         self.oracle = Belief.initial(self.model)  # the fold of every observation: what perfect fusion holds
         self.plan = FaultPlan(scenario)
+        self._seqs: dict[str, int] = {}  # UAV -> how many of its records the world has settled
 
     @property
     def step(self) -> int:
@@ -72,8 +73,10 @@ class WorldSide:
             gimbals={uid: (o.gimbal.pan_rad, o.gimbal.tilt_rad) for uid, o in observations.items()},
         )
         self.recorder.note(truth, reports)
-        records = [own_record(u, truth.step, o.pose, o.gimbal, o.detections)
+        records = [own_record(u, truth.step, o.pose, o.gimbal, o.detections, self.seq_of(u))
                    for u, o in sorted(observations.items()) if u in commands]
+        for u in commands:
+            self._seqs[u] = self.seq_of(u) + 1
         self.world.advance(commands)
         return Settled(truth, reports, records)
 
@@ -84,6 +87,13 @@ class WorldSide:
         for rec in settled.records:
             self.oracle.apply(self.model, rec)
         self.recorder.measure(settled.truth, settled.reports, self.oracle.q if self.recorder.metric_step(k) else None)
+
+    def seq_of(self, uav_id: str) -> int:
+        """The number of ``uav_id``'s record of the current step: how many of its
+        records came before, across its faults (CHOICE: the vehicle keeps the
+        count, as an autopilot's log does, so a UAV's records are numbered
+        without a gap whatever it sat out; the step when it sat nothing out)."""
+        return self._seqs.get(uav_id, 0)
 
     def begin(self) -> list[FaultEvent]:
         """The schedule's faults of the current step (swarm.config.faults),

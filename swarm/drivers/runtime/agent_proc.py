@@ -422,7 +422,7 @@ class Agent:
         self.poses.pop(k - POSE_MEMORY, None)
         self._file()
         inbox = self.radio.deliver(k, self.id, time.time() if self.mode == "realtime" else None)
-        cmd, bundle = self.brain.step(k, obs.pose, obs.gimbal, obs.detections, inbox)
+        cmd, bundle = self.brain.step(k, obs.pose, obs.gimbal, obs.detections, inbox, obs.seq)
         radio = wire.encode_radio(bundle, time.time() if self.mode == "realtime" else 0.0)  # lockstep: sizes as in process
         with_map = k % self.sc.metrics.every_steps == 0
         report = report_of(

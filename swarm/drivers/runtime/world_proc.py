@@ -190,7 +190,7 @@ class WorldProcess:
         for uid in sorted(obs):
             o = obs[uid]
             waits = self.stepped.get(self.last_step.get(uid, -1), ())
-            msg = ObsMessage(uid, k, o.pose, o.gimbal, o.detections, waits)
+            msg = ObsMessage(uid, k, o.pose, o.gimbal, o.detections, waits, self.side.seq_of(uid))
             self.bus.put(keys.obs(self.run, uid), wire.encode_obs(msg))
         return obs
 
