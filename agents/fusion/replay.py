@@ -112,16 +112,19 @@ below without a pass over records x peers), the checkpoints
   schedule's ``restart``, or an agent started again by hand): its store is
   empty. (So is, for the records of the steps it sat out, one that was
   frozen for longer than ``forget_after`` steps: its peers left it out of
-  their compaction meanwhile; it is treated the same.) CHOICE: it does not ask for the history before it (its peers have
-  compacted most of it away, and the chapter's refill forgets a seen cell
-  in seconds): the digest of the first peer's bundle it hears becomes its
-  floor (:meth:`RecordStore.adopt`: every record it counts is held, as if
+  their compaction meanwhile; it is treated the same.) CHOICE: it does not
+  ask for the history before it (its peers have compacted most of it away,
+  and the chapter's refill forgets a seen cell in seconds): the digests of
+  the bundles it hears in its first ``resend_after`` steps raise its floor
+  (:meth:`RecordStore.adopt`: every record they count is held, as if
   compacted), so its digest does not block anyone's compaction, and it
-  folds every record it holds above it. Its own records go on without a gap
-  (the world numbers them, ``WorldSide.seq_of``). Its map is the fold of
-  what it holds; the records of the last minutes before its restart fade
-  out of the oracle's map as the refill forgets them, and from then on the
-  two are equal bit for bit (``tests/test_faults.py`` measures how long).
+  folds every record it holds above it. Its own records go on without a
+  gap (the world gives a (re)started UAV the number of its first record,
+  ``WorldSide.seq_of``). Its map is the fold of what it holds; the records
+  before its floor fade out of the oracle's map as the refill forgets them
+  (100 steps in ``tests/test_faults.py``), but what the tracker made of
+  them may differ for longer, so a restarted UAV's map is close to the
+  oracle's, not always equal to it bit for bit.
   A UAV that died and is not back blocks nobody's compaction once it has
   been silent for ``forget_after`` steps (:meth:`PeerBook.held_by_everyone`).
 
@@ -141,6 +144,8 @@ reach a result goes over sorted keys.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+
+import numpy as np
 
 from agents.belief import (
     Belief,
@@ -221,7 +226,7 @@ class Replay:
         # checkpoints: copies of the belief at the end of a step, never mutated
         self._kept = Checkpoints(checkpoint_every, checkpoints, dense_steps)
         self._view: tuple[int, list[Track]] = (-1, [])  # the confirmed tracks at the end of step k - 1
-        self._floor_pending = False  # restarted: the first bundle heard sets the floor (ingest)
+        self._floor_until = -1  # restarted: the bundles heard until this step raise the floor (ingest)
         self.stats = {"appended": 0, "rollbacks": 0, "replayed_steps": 0, "duplicates": 0, "stale": 0, "compactions": 0}
 
     @property
@@ -233,8 +238,7 @@ class Replay:
     def ingest(self, bundle: RadioBundle) -> None:
         if bundle.sender == self.id:
             return
-        if self._floor_pending:  # a restarted UAV's floor: what its first peer heard holds (the module's docstring)
-            self._floor_pending = False
+        if self._floor_until >= self._done:  # a restarted UAV's floor: what its peers hold (the module's docstring)
             self.store.adopt(bundle.digest)
         self._note_pose(bundle.sender, bundle.step, bundle.pose)
         self.book.hear(bundle.sender, bundle.step, bundle.digest)
@@ -248,7 +252,9 @@ class Replay:
         if step < self._done:
             raise ValueError(f"the belief is at step {self._done}: cannot observe step {step}")
         if (self._done < 0 and step > 0) or step - self._done > self.book.forget_after:  # a restart, a long freeze
-            self._floor_pending = True
+            self._floor_until = step + self.book.resend_after  # every peer heard from by then, a few times
+            if own.seq > 0:  # its own records before: lost with its store (peers never send a UAV its own)
+                self.store.adopt(Digest((self.id,), np.array([own.seq - 1], dtype=np.int64)))
         self._add(own)
         self._own = own
         return self.fold_to(step)
@@ -355,6 +361,17 @@ class Replay:
             if rec is not None and rec.step >= step - 1 - timeout_steps:
                 uavs.append((origin, rec.pose))
         return tracks, uavs
+
+    def hold(self, rec: ObsRecord) -> None:
+        """Take a record without observing: a fold of others' records (the
+        realtime world's oracle of what the agents made)."""
+        self._add(rec)
+
+    def got(self) -> dict[str, list[tuple[int, int]]]:
+        """The records really received or made, as seq ranges [lo, hi] per
+        origin: those held, less those a floor counts as held (compacted
+        ones included: they were received)."""
+        return self.store.got()
 
     def digest(self) -> Digest:
         """Sorted (origin, highest contiguous seq held) of every origin held."""

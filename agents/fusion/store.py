@@ -39,6 +39,7 @@ class RecordStore:
         self._origins: tuple[str, ...] = ()  # sorted: the digest's origins
         self._wm_arr = np.zeros(0, np.int64)  # the watermarks, aligned with _origins
         self._at: dict[str, int] = {}  # origin -> its place in _origins
+        self.adopted: dict[str, list[tuple[int, int]]] = {}  # origin -> seq ranges counted as held, never received
 
     def holds(self, rec: ObsRecord) -> bool:
         """Whether ``rec`` was ever held (compacted away included)."""
@@ -92,12 +93,36 @@ class RecordStore:
             if n <= self.wm[origin]:
                 continue
             above = self.above[origin]
+            self._note_adopted(origin, self.wm[origin] + 1, n, above)
             above -= {s for s in above if s <= n}
             while n + 1 in above:
                 above.remove(n + 1)
                 n += 1
             self.wm[origin] = n
             self._wm_arr[self._at[origin]] = n
+
+    def _note_adopted(self, origin: str, lo: int, hi: int, above: set[int]) -> None:
+        """The seqs lo..hi not held, as ranges, into ``adopted``."""
+        runs = self.adopted.setdefault(origin, [])
+        start = None
+        for s in range(lo, hi + 2):
+            if s <= hi and s not in above:
+                start = s if start is None else start
+            elif start is not None:
+                runs.append((start, s - 1))
+                start = None
+
+    def got(self) -> dict[str, list[tuple[int, int]]]:
+        """Per origin, the seq ranges [lo, hi] really held (received or made,
+        compacted or not): 0..watermark and those above it, less ``adopted``."""
+        out: dict[str, list[tuple[int, int]]] = {}
+        for origin in self._origins:
+            held = [(0, self.wm[origin])] if self.wm[origin] >= 0 else []
+            held += [(s, s) for s in sorted(self.above[origin])]
+            for lo, hi in self.adopted.get(origin, ()):
+                held = [part for a, b in held for part in _minus(a, b, lo, hi)]
+            out[origin] = held
+        return out
 
     def _new_origin(self, origin: str) -> None:
         self.wm[origin] = -1
@@ -135,3 +160,10 @@ class RecordStore:
         for origin, seqs in self.seqs.items():
             seqs[:] = [q for q in seqs if (origin, q) in self.records]
         return dropped
+
+
+def _minus(a: int, b: int, lo: int, hi: int) -> list[tuple[int, int]]:
+    """The range [a, b] less [lo, hi]."""
+    if hi < a or lo > b:
+        return [(a, b)]
+    return [r for r in ((a, lo - 1), (hi + 1, b)) if r[0] <= r[1]]

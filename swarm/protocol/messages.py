@@ -38,6 +38,7 @@ class AgentReport:
     radio_bytes: int = 0  # the encoded size of the radio bundle it sent at this step
     radio_kinds: tuple[int, int, int, int] | None = None  # of those: own records, relayed, digest, map cells (metric steps)
     q: np.ndarray | None = field(default=None, compare=False)  # its map, on the steps metrics are taken
+    seq: int | None = None  # the number of its record of the step (over Zenoh; not in the timeline)
 
     def as_row(self) -> dict[str, Any]:
         return {
@@ -91,6 +92,7 @@ class FinalMessage:
     stats: dict[str, float]  # the agent's own counters (radio latency and such)
     # netem's counters of the links into this agent (swarm.drivers.radio.counters_to_wire)
     comm: dict[str, Any] = field(default_factory=dict)
+    held: dict[str, list[tuple[int, int]]] | None = None  # realtime, replay: the records it got (Replay.got)
 
 
 def bytes_by_kind(total: int, parts: tuple[int, ...]) -> dict[str, int]:
@@ -100,7 +102,7 @@ def bytes_by_kind(total: int, parts: tuple[int, ...]) -> dict[str, int]:
 
 def report_of(
     uid: str, step: int, mode: UavMode, tracks: Sequence[Track], q: np.ndarray, radio_bytes: int, with_map: bool,
-    radio_kinds: tuple[int, int, int, int] | None = None, digest: bool = True,
+    radio_kinds: tuple[int, int, int, int] | None = None, digest: bool = True, seq: int | None = None,
 ) -> AgentReport:
     """An AgentReport from a brain's state (tracks: the confirmed ``Track``
     objects; ``with_map``: a metric step, the map goes along; ``radio_kinds``:
@@ -110,4 +112,4 @@ def report_of(
     q_copy = q.copy() if with_map else None
     entropy = binary_entropy_bits(q) if with_map else None
     crc = map_crc32(q) if digest else None
-    return AgentReport(uid, step, mode, rows, crc, entropy, radio_bytes, radio_kinds, q_copy)
+    return AgentReport(uid, step, mode, rows, crc, entropy, radio_bytes, radio_kinds, q_copy, seq)

@@ -138,6 +138,8 @@ def encode_cmd(m: CmdMessage) -> bytes:
         report["bk"] = list(r.radio_kinds)
     if r.q is not None:
         report["q"] = _map(r.q)
+    if r.seq is not None:
+        report["sq"] = r.seq
     return _pack("cmd", {"u": c.uav, "s": c.step, "c": [c.heading_rad, c.pan_rad, c.tilt_rad], "r": report})
 
 
@@ -180,7 +182,8 @@ def encode_ctl(m: CtlMessage) -> bytes:
 
 def encode_final(m: FinalMessage) -> bytes:
     body = {"u": m.uav, "s": m.step, "q": _map(m.q), "bad": m.bad_input}
-    return _pack("final", {**body, "st": {k: float(v) for k, v in m.stats.items()}, "c": m.comm})
+    extra = {"hd": {o: [list(r) for r in runs] for o, runs in m.held.items()}} if m.held is not None else {}
+    return _pack("final", {**body, "st": {k: float(v) for k, v in m.stats.items()}, "c": m.comm, **extra})
 
 
 def encode_progress(body: dict[str, Any]) -> bytes:
@@ -304,6 +307,7 @@ def _dcmd(m: dict[str, Any]) -> CmdMessage:
     report = AgentReport(
         uav, step, _dmode(r["m"]), tracks, _str(r["h"], "digest"),
         _num(r["e"], "entropy") if "e" in r else None, _int(r["b"], "bytes"), kinds, q,
+        _int(r["sq"], "seq") if "sq" in r else None,
     )
     return CmdMessage(Command(uav, step, heading, pan, tilt), report)
 
@@ -407,7 +411,18 @@ def _dfinal(m: dict[str, Any]) -> FinalMessage:
         raise WireError("schema", "stats: expected a map")
     counts = {_str(k, "bad-input kind"): _int(v, "bad-input count") for k, v in bad.items()}
     stat = {str(k): _num(v, "stat") for k, v in stats.items()}
-    return FinalMessage(_str(m["u"], "uav"), _int(m["s"], "step"), q, counts, stat, _dcomm(m.get("c", {})))
+    held = _dheld(m["hd"]) if "hd" in m else None
+    return FinalMessage(_str(m["u"], "uav"), _int(m["s"], "step"), q, counts, stat, _dcomm(m.get("c", {})), held)
+
+
+def _dheld(raw: Any) -> dict[str, list[tuple[int, int]]]:
+    if not isinstance(raw, dict):
+        raise WireError("schema", "held records: expected a map")
+    out = {}
+    for origin, runs in raw.items():
+        pairs = [_list(r, "a seq range", 2) for r in _list(runs, "seq ranges")]
+        out[_str(origin, "origin")] = [(_int(a, "seq"), _int(b, "seq")) for a, b in pairs]
+    return out
 
 
 def _dcomm(c: Any) -> dict[str, Any]:

@@ -44,13 +44,23 @@ class WorldSide:
         self.oracle = Belief.initial(self.model)  # the fold of every observation: what perfect fusion holds
         self.plan = FaultPlan(scenario)
         self._seqs: dict[str, int] = {}  # UAV -> how many of its records the world has settled
+        self._step_seqs: dict[str, int] = {}  # the numbers of the current step's records
 
     @property
     def step(self) -> int:
         return self.world.state.step
 
     def observe(self) -> dict[str, UavObservation]:
-        return self.world.observe()
+        """The step's observations; each UAV's record of it is numbered now
+        (:meth:`seq_of`). Realtime: each observed UAV makes its record (it
+        may only be late with its command), so the number is taken at once;
+        lockstep: once its command is in (one without died first)."""
+        obs = self.world.observe()
+        self._step_seqs = {u: self._seqs.get(u, 0) for u in obs}
+        if self.recorder.mode == "realtime":
+            for u, n in self._step_seqs.items():
+                self._seqs[u] = n + 1
+        return obs
 
     def settle(
         self,
@@ -73,10 +83,13 @@ class WorldSide:
             gimbals={uid: (o.gimbal.pan_rad, o.gimbal.tilt_rad) for uid, o in observations.items()},
         )
         self.recorder.note(truth, reports)
-        records = [own_record(u, truth.step, o.pose, o.gimbal, o.detections, self.seq_of(u))
-                   for u, o in sorted(observations.items()) if u in commands]
-        for u in commands:
-            self._seqs[u] = self.seq_of(u) + 1
+        # lockstep: a UAV without a command died before making its record; realtime: it was only late
+        realtime = self.recorder.mode == "realtime"
+        made = observations if realtime else {u: o for u, o in observations.items() if u in commands}
+        records = [own_record(u, truth.step, o.pose, o.gimbal, o.detections, self.seq_of(u)) for u, o in sorted(made.items())]
+        if not realtime:
+            for u in made:
+                self._seqs[u] = self.seq_of(u) + 1
         self.world.advance(commands)
         return Settled(truth, reports, records)
 
@@ -88,12 +101,13 @@ class WorldSide:
             self.oracle.apply(self.model, rec)
         self.recorder.measure(settled.truth, settled.reports, self.oracle.q if self.recorder.metric_step(k) else None)
 
+
     def seq_of(self, uav_id: str) -> int:
         """The number of ``uav_id``'s record of the current step: how many of its
         records came before, across its faults (CHOICE: the vehicle keeps the
         count, as an autopilot's log does, so a UAV's records are numbered
         without a gap whatever it sat out; the step when it sat nothing out)."""
-        return self._seqs.get(uav_id, 0)
+        return self._step_seqs.get(uav_id, self._seqs.get(uav_id, 0))
 
     def begin(self) -> list[FaultEvent]:
         """The schedule's faults of the current step (swarm.config.faults),

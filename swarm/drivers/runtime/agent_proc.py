@@ -35,6 +35,7 @@ import numpy as np
 
 from agents.belief import BeliefModel
 from agents.brain import AgentBrain
+from agents.fusion.replay import Replay
 from netem.profiles import netem_config
 from swarm.bus.base import Bus, Overflow, Sample, Subscription, Token
 from swarm.config import loader as scn
@@ -149,6 +150,7 @@ class Agent:
         self.latency_ms: list[float] = []
         self.busy_s = 0.0  # time spent stepping (brain, encode, publish), for the runtime counters
         self.step = -1
+        self.last_seq: int | None = None  # the number of its last record
         self.token: Token | None = None  # declared once every peer has been heard (_greet)
         self.prepared = -1  # the step whose delivered bundles the brain heard ahead (_prepare)
         self.prepared_n = 0  # steps prepared ahead
@@ -422,18 +424,34 @@ class Agent:
         self.poses.pop(k - POSE_MEMORY, None)
         self._file()
         inbox = self.radio.deliver(k, self.id, time.time() if self.mode == "realtime" else None)
-        cmd, bundle = self.brain.step(k, obs.pose, obs.gimbal, obs.detections, inbox, obs.seq)
+        # its records are numbered on: the world's number only for the first (after a (re)start)
+        seq = self.last_seq + 1 if self.last_seq is not None else (obs.seq if obs.seq is not None else k)
+        if self.last_seq is None and seq:
+            log.info("%s: its records numbered from %d at step %d", self.id, seq, k)
+        self.last_seq = seq
+        cmd, bundle = self.brain.step(k, obs.pose, obs.gimbal, obs.detections, inbox, seq)
         radio = wire.encode_radio(bundle, time.time() if self.mode == "realtime" else 0.0)  # lockstep: sizes as in process
         with_map = k % self.sc.metrics.every_steps == 0
         report = report_of(
             self.id, k, self.brain.mode, self.brain.confirmed_tracks(), self.brain.belief.q, len(radio), with_map,
-            wire.radio_parts(bundle) if with_map else None,
+            wire.radio_parts(bundle) if with_map else None, seq=seq,
         )
-        # the command first: the world waits for it, the peers only at the next step
-        self.bus.put(keys.cmd(self.run, self.id), wire.encode_cmd(CmdMessage(cmd, report)))
-        self.bus.put(keys.radio(self.run, self.id), radio)
+        # lockstep: the command first (the world waits for it, the peers only at the next step); realtime: the
+        # bundle first, so a record the world has the command of has left this process (a kill may come any time)
+        puts = [(keys.cmd(self.run, self.id), wire.encode_cmd(CmdMessage(cmd, report))), (keys.radio(self.run, self.id), radio)]
+        for key, payload in puts if self.mode == "lockstep" else puts[::-1]:
+            self.bus.put(key, payload)
         self.step = k
         self.busy_s += time.perf_counter() - t0
+
+    def _held(self) -> dict[str, list[tuple[int, int]]] | None:
+        """Realtime, ``replay``: fold in what was heard since the last step, and
+        say which records it got (the world checks its map against them)."""
+        fusion = self.brain.fusion
+        if self.mode != "realtime" or not isinstance(fusion, Replay) or self.step < 0:
+            return None
+        fusion.fold_to(self.step)
+        return fusion.got()
 
     def _send_final(self) -> None:
         stats: dict[str, float] = {
@@ -443,9 +461,10 @@ class Agent:
         if self.latency_ms:
             p50, p99 = np.percentile(self.latency_ms, [50, 99])
             stats.update(radio_latency_p50_ms=float(p50), radio_latency_p99_ms=float(p99))
+        held = self._held()
         comm = counters_to_wire(self.radio.counters)
         q = self.stepped_q if self.prepared > self.step and self.stepped_q is not None else self.brain.belief.q
-        msg = FinalMessage(self.id, max(self.step, 0), q, dict(self.bad.counts), stats, comm)
+        msg = FinalMessage(self.id, max(self.step, 0), q, dict(self.bad.counts), stats, comm, held)
         self.bus.put(keys.final(self.run, self.id), wire.encode_final(msg))
 
 

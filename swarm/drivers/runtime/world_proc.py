@@ -45,6 +45,7 @@ from swarm.drivers.runtime.common import (
     run_id_taken,
     wait_for,
 )
+from swarm.drivers.runtime.confirmed import Confirmed
 from swarm.outputs.run_folder import write_run
 from swarm.protocol import checks, keys, wire
 from swarm.protocol.messages import CmdMessage, CtlMessage, FinalMessage, ObsMessage
@@ -76,6 +77,7 @@ class WorldProcess:
         self.cmds: dict[str, CmdMessage] = {}
         self.stepped: dict[int, tuple[str, ...]] = {}  # step -> the UAVs whose command of it came
         self.last_step: dict[str, int] = {}  # UAV -> the last step it was in
+        self.next_seq: dict[str, int] = {}  # realtime: UAV -> one past the newest record number it reported
         self.after_settle: list[FaultEvent] = []  # lockstep: crashes and freezes done once the step is settled
         self.finals: dict[str, FinalMessage] = {}
         n = self.notify
@@ -86,6 +88,7 @@ class WorldProcess:
         self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))
         self.check = RunCheck(bus, run_id, ["world"], scn.digest(sc), "*", n)
         self.facts = checks.RunFacts.of(sc)  # what a message must make sense of
+        self.confirmed = Confirmed(self.side.model) if mode == "realtime" else None  # the agents' maps checked at the end
         self.runtime: dict[str, Any] = {}
         self._rt_start: tuple[float, int] | None = None  # realtime: (loop time, step) of the first tick
         self.tick_lateness_ms: list[float] = []
@@ -117,6 +120,10 @@ class WorldProcess:
                 self.bad.drop("cmd", "duplicate", f"{uid} step {k}")
             else:
                 self.cmds[uid] = msg
+                if msg.report.seq is not None:
+                    self.next_seq[uid] = max(self.next_seq.get(uid, 0), msg.report.seq + 1)
+                if self.confirmed is not None and msg.report.seq is not None:
+                    self.confirmed.commanded(uid, k, msg.report.seq)
         for s in self.final_sub.drain():
             msg = self.bad.decode("final", s, claimed=lambda m: m.uav)
             if msg is not None and self.bad.sane("final", checks.check_final, msg, self.facts, self.side.step):
@@ -187,12 +194,20 @@ class WorldProcess:
         UAVs that stepped at its own last step (whose bundles it waits for)."""
         obs = self.side.observe()
         k = self.side.step
+        if self.confirmed is not None:
+            self.confirmed.gave(k, obs)
         for uid in sorted(obs):
             o = obs[uid]
             waits = self.stepped.get(self.last_step.get(uid, -1), ())
-            msg = ObsMessage(uid, k, o.pose, o.gimbal, o.detections, waits, self.side.seq_of(uid))
+            msg = ObsMessage(uid, k, o.pose, o.gimbal, o.detections, waits, self._seq_of(uid))
             self.bus.put(keys.obs(self.run, uid), wire.encode_obs(msg))
         return obs
+
+    def _seq_of(self, uid: str) -> int:
+        """The number a (re)started agent gives its first record (it numbers on
+        from there): lockstep, the world's count (``WorldSide.seq_of``);
+        realtime, one past the newest its commands reported."""
+        return self.side.seq_of(uid) if self.mode == "lockstep" else self.next_seq.get(uid, 0)
 
     async def _begin_step(self) -> dict[str, Any]:
         """The scheduled faults of the step (swarm.config.faults), a UAV that
@@ -208,6 +223,8 @@ class WorldProcess:
             log.info("fault at step %d: %s %s", k, e.event, e.uav)
             if e.event == "restart":
                 await self._restart(e.uav)
+                if e.uav not in self.members.alive:  # realtime: back in the world once its new process is alive
+                    self.side.world.kill(e.uav)
             elif e.event == "thaw":
                 self._ask_launcher(e)
             elif self.mode == "lockstep" and e.event in ("crash", "freeze"):
@@ -379,6 +396,8 @@ class WorldProcess:
                 bad[name] = bad.get(name, 0) + n
         summary["comm"] = LinkCounters.merge(*(counters_from_wire(f.comm) for f in self.finals.values())).as_dict()
         summary["bad_input"] = dict(sorted(bad.items()))
+        if self.confirmed is not None:
+            summary["held_check"] = self.confirmed.check(self.finals)
         summary["runtime"] = {
             **self.runtime,
             **_latency(self.finals),
