@@ -17,6 +17,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Callable, Mapping, Protocol
 
 import numpy as np
@@ -28,6 +29,8 @@ from netem.profiles import netem_config
 from swarm.config.types import Scenario
 from swarm.core.camera import footprint_polygon
 from swarm.drivers.radio import NetemRadio
+from swarm.drivers.recording import open_recording
+from swarm.outputs.recording import RecordLevel
 from swarm.protocol import wire
 from swarm.protocol.messages import AgentReport, report_of
 from swarm.protocol.records import Command, RadioBundle
@@ -82,16 +85,23 @@ def run_inproc(
     on_step: Callable[[int, Recorder], None] | None = None,
     watch: Callable[[int, Mapping[str, AgentBrain]], None] | None = None,
     timeline: bool = True,
+    record: RecordLevel = "none",
+    record_dir: Path | None = None,
 ) -> RunResult:
     """Run the whole mission in this process; deterministic for a scenario.
     ``on_step`` sees the recorder and ``watch`` the brains after each step.
     ``timeline=False`` keeps no per-step rows and takes no per-step map
-    digests: the same summary, for less work (a sweep keeps only that)."""
+    digests: the same summary, for less work (a sweep keeps only that).
+    ``record`` (not ``none``) writes ``record_dir/mission.mcap``
+    (:mod:`swarm.drivers.recording`)."""
     started = time.perf_counter()
     model = BeliefModel.from_scenario(scenario)
     side = WorldSide(scenario, "inproc", model, timeline)
     brains = {u.id: AgentBrain(scenario, u.id, model) for u in sorted(scenario.uavs, key=lambda u: u.id)}
     radio = radio or NetemRadio(netem_config(scenario), scenario.mission.dt_s)
+    if record != "none" and record_dir is None:
+        raise ValueError(f"record={record!r} needs a record_dir")
+    sink = open_recording(scenario, record_dir, record, side.recorder) if record_dir is not None else None
     interrupted = False
     try:
         while not side.done():
@@ -106,6 +116,8 @@ def run_inproc(
         log.warning("interrupted at step %d", side.step)
     side.recorder.close_snapshots({uid: b.belief.q for uid, b in brains.items()})
     comm = radio.counters if isinstance(radio, NetemRadio) else LinkCounters()
+    if sink is not None:
+        sink.close(comm.as_dict())
     wall_s = time.perf_counter() - started
     return RunResult(side.recorder, side.world, brains, wall_s, comm, side.oracle.q, interrupted)
 

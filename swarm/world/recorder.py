@@ -5,12 +5,16 @@ world's truth and each agent's :class:`AgentReport`. The recorder keeps the
 per-step timeline, notices when targets are first detected and when the
 search is done (PAPER.md section 9), computes the summary's metrics, and
 keeps the snapshots of the run's events (:mod:`swarm.world.snapshots`).
+A ``sink`` (the run's recording, ``swarm.drivers.recording``) sees each
+step's truth and reports after the recorder has measured them: both drivers
+feed it through here, so both write the same recording.
 Ids are listed in natural order (uav-2 before uav-10) in the summary only:
 every sum over the UAVs keeps plain id order, and so every bit.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -28,6 +32,8 @@ from swarm.world.truth import Truth
 
 OSPA_CUTOFF_M = 100.0
 OSPA_P = 2.0
+# what a recording takes each step, after the recorder (swarm.drivers.recording): the truth and the reports
+StepSink = Callable[[Truth, Mapping[str, AgentReport]], None]
 
 
 @dataclass
@@ -49,6 +55,7 @@ class Recorder:
     _disagreement: list[float] = field(default_factory=list)
     _oracle_error: list[float] = field(default_factory=list)
     last_reports: dict[str, AgentReport] = field(default_factory=dict)
+    sink: StepSink | None = None  # sees each step's truth and reports once measured (a recording)
     strip: SnapshotStrip = field(init=False)  # the snapshots at the run's events (with a timeline only)
     _target_ids: list[str] = field(init=False)
 
@@ -108,6 +115,8 @@ class Recorder:
                 row["metrics"] = metrics
             self.rows.append(row)
         self.strip.see(truth, reports)
+        if self.sink is not None:
+            self.sink(truth, reports)
 
     def _map_metrics(self, maps: dict[str, np.ndarray], oracle_q: np.ndarray) -> dict[str, float]:
         qs = list(maps.values())

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from swarm.config.ids import natural_sorted
-from swarm.config.types import Scenario
+from swarm.config.types import Scenario, UavSpec
 from swarm.core.camera import CameraPose, footprint_polygon
 from swarm.protocol.messages import AgentReport
 from swarm.world.truth import Truth
@@ -112,11 +112,15 @@ class SnapshotStrip:
         )
 
     def _footprints(self, truth: Truth) -> dict[str, np.ndarray]:
-        specs = {u.id: u for u in self.scenario.uavs}
-        out = {}
-        for uid, (x_m, y_m, heading_rad) in truth.uavs.items():
-            if uid in truth.gimbals and uid in specs:
-                spec, (pan_rad, tilt_rad) = specs[uid], truth.gimbals[uid]
-                pose = CameraPose(x_m, y_m, spec.altitude_m, heading_rad, pan_rad, tilt_rad)
-                out[uid] = footprint_polygon(pose, math.radians(spec.camera.fov_deg), spec.camera.range_m)
-        return out
+        return footprints_of({u.id: u for u in self.scenario.uavs}, truth)
+
+
+def footprints_of(specs: Mapping[str, UavSpec], truth: Truth) -> dict[str, np.ndarray]:
+    """Each UAV's camera footprint at the truth's step: id -> (M, 2) polygon (``specs``: the UAVs by id)."""
+    out = {}
+    for uid, (x_m, y_m, heading_rad) in truth.uavs.items():
+        if uid in truth.gimbals and uid in specs:
+            spec, (pan_rad, tilt_rad) = specs[uid], truth.gimbals[uid]
+            pose = CameraPose(x_m, y_m, spec.altitude_m, heading_rad, pan_rad, tilt_rad)
+            out[uid] = footprint_polygon(pose, math.radians(spec.camera.fov_deg), spec.camera.range_m)
+    return out

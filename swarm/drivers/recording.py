@@ -1,0 +1,122 @@
+"""The run's recording fed from the recorder: truth and reports to frames.
+
+Both drivers hang a :class:`RecordingSink` on the recorder
+(``Recorder.sink``), which hands it each step's truth and reports once
+measured; the sink makes a :class:`~swarm.outputs.recording.Frame` of them
+(the cameras' footprints, the step's events) and the writer
+(:mod:`swarm.outputs.mcap_writer`) writes it. The same calls in the same
+order in either runner: the same file.
+
+Events: a UAV's mode change, the first detection of each target, and a UAV
+starting to see a target it did not see the step before.
+
+Footprints for the scene come from :class:`Footprints`, which computes a
+camera's ground polygon once per tilt (to 1 mrad) and turns it by the
+camera's azimuth: the exact polygon of the core costs 0.3 ms, more than a
+lockstep step's recording may take.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from swarm.config.types import Scenario
+from swarm.core.camera import CameraPose, footprint_polygon
+from swarm.outputs.mcap_writer import McapWriter
+from swarm.outputs.recording import RECORDING, Frame, RecordLevel
+from swarm.protocol.messages import AgentReport
+from swarm.world.recorder import Recorder
+from swarm.world.truth import Truth
+
+
+class RecordingSink:
+    """Turns each step's truth and reports into a frame of the recording."""
+
+    def __init__(self, sc: Scenario, path: Path, level: RecordLevel) -> None:
+        self.writer = McapWriter(path, sc, level)
+        self.with_maps = level == "full"
+        self.dt_s = sc.mission.dt_s
+        self.footprints = Footprints(sc)
+        self.modes: dict[str, str] = {}
+        self.seeing: dict[str, tuple[str, ...]] = {}
+        self.found: set[str] = set()
+
+    def __call__(self, truth: Truth, reports: Mapping[str, AgentReport]) -> None:
+        t_s = truth.step * self.dt_s
+        maps = {u: r.q for u, r in sorted(reports.items()) if r.q is not None} if self.with_maps else {}
+        self.writer.frame(Frame(
+            step=truth.step, t_s=t_s, uavs=dict(sorted(truth.uavs.items())), footprints=self.footprints.of(truth),
+            gimbals=dict(sorted(truth.gimbals.items())),
+            target_xy=truth.target_xy, tracks={u: r.tracks for u, r in sorted(reports.items())},
+            modes={u: r.mode for u, r in sorted(reports.items())}, detected=dict(sorted(truth.detected.items())),
+            radio_bytes={u: r.radio_bytes for u, r in sorted(reports.items())},
+            events=self._events(truth, reports, t_s), maps=maps,
+        ))
+
+    def _events(self, truth: Truth, reports: Mapping[str, AgentReport], t_s: float) -> tuple[str, ...]:
+        out = []
+        for uid in sorted(reports):
+            mode, before = reports[uid].mode, self.modes.get(uid)
+            if before is not None and mode != before:
+                out.append(f"{uid}: {before} -> {mode} at {t_s:.1f} s")
+            self.modes[uid] = mode
+        for uid in sorted(truth.detected):
+            now = truth.detected[uid]
+            for tid in now:
+                if tid not in self.found:
+                    self.found.add(tid)
+                    out.append(f"{tid} first detected by {uid} at {t_s:.1f} s")
+                elif tid not in self.seeing.get(uid, ()):
+                    out.append(f"{uid} detects {tid} at {t_s:.1f} s")
+            self.seeing[uid] = now
+        return tuple(out)
+
+    def close(self, links: Mapping[str, Any] | None) -> None:
+        self.writer.close(links)
+
+
+TILT_STEP_RAD = 1e-3
+FOOTPRINT_SAMPLES = 24  # of the range circle, a full turn
+
+
+class Footprints:
+    """Each UAV's camera footprint, from cached shapes (one per UAV and tilt)."""
+
+    def __init__(self, sc: Scenario) -> None:
+        self.specs = {u.id: u for u in sc.uavs}
+        self.shapes: dict[tuple[str, int], np.ndarray] = {}
+
+    def of(self, truth: Truth) -> dict[str, np.ndarray]:
+        out = {}
+        for uid, (x_m, y_m, heading_rad) in sorted(truth.uavs.items()):
+            if uid in truth.gimbals and uid in self.specs:
+                pan_rad, tilt_rad = truth.gimbals[uid]
+                shape = self._shape(uid, round(tilt_rad / TILT_STEP_RAD))
+                c, s = math.cos(heading_rad + pan_rad), math.sin(heading_rad + pan_rad)
+                out[uid] = shape @ np.array([[c, s], [-s, c]]) + np.array([x_m, y_m])
+        return out
+
+    def _shape(self, uid: str, tilt_key: int) -> np.ndarray:
+        """The footprint at the origin with the camera's azimuth along +x."""
+        key = (uid, tilt_key)
+        if key not in self.shapes:
+            spec = self.specs[uid]
+            pose = CameraPose(0.0, 0.0, spec.altitude_m, 0.0, 0.0, tilt_key * TILT_STEP_RAD)
+            self.shapes[key] = footprint_polygon(pose, math.radians(spec.camera.fov_deg), spec.camera.range_m,
+                                                 FOOTPRINT_SAMPLES)
+        return self.shapes[key]
+
+
+def open_recording(sc: Scenario, out: Path, level: RecordLevel, recorder: Recorder) -> RecordingSink | None:
+    """Start ``out/mission.mcap`` (None for level ``none``) and hang it on the recorder."""
+    if level == "none":
+        return None
+    out.mkdir(parents=True, exist_ok=True)
+    sink = RecordingSink(sc, out / RECORDING, level)
+    recorder.sink = sink
+    return sink
