@@ -8,6 +8,8 @@
     swarm scenario            print the built-in default scenario (commented TOML;
                               --uavs N: with a [fleet] of N UAVs)
     swarm bench               print the benchmark figures as one JSON object
+    swarm replay RUN_DIR [--step K] [--out PNG]   a step of a run's recording, in words or drawn
+    swarm animate RUN_DIR [--out mission.mp4|.gif]  the recording as an animation
     swarm router [--listen ENDPOINT] [--connect ENDPOINT ...] [--zenoh-config FILE]
     swarm deploy certs|acl DIR --uavs ID,...   the lab kit: credentials, router config (deploy/README.md)
     swarm world SCENARIO (--connect ENDPOINT | --listen ENDPOINT) [--run-id ID] [--out DIR]
@@ -27,7 +29,7 @@ import json
 import logging
 import sys
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 from swarm.config import loader as scn
 from swarm.config.schema import ScenarioError
@@ -35,6 +37,9 @@ from swarm.config.types import Scenario
 from swarm.config.vocab import LAYOUTS, RUNNERS, TIME_MODES
 from swarm.drivers.runtime.common import LOG_FORMAT
 from swarm.sweep.spec import SweepError
+
+if TYPE_CHECKING:
+    from swarm.outputs.recording import RecordLevel
 
 log = logging.getLogger("swarm")
 EXIT_FAILED = 1
@@ -70,6 +75,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--agents-per-process", type=_positive_int, default=1, metavar="K",
                      help="zenoh runner: host K agents in each process (1: each UAV its own process, as on a real UAV)")
     run.add_argument("--out", help="run folder (default: runs/<time>-<name>-s<seed>)")
+    _add_record_arg(run)
     sweep = sub.add_parser("sweep", help="run a parameter sweep and write its tables and plots")
     sweep.add_argument("sweep", help="the sweep file (TOML)")
     sweep.add_argument("--out", help="the sweep's folder (default: sweeps/<name>)")
@@ -101,12 +107,33 @@ def _parser() -> argparse.ArgumentParser:
     world.add_argument("--listen", help="be the run's router, listening here (instead of --connect)")
     world.add_argument("--t0", type=float, default=0.0, help=argparse.SUPPRESS)
     world.add_argument("--launcher-pid", type=int, help=argparse.SUPPRESS)  # with --watch-launcher
+    _add_record_arg(world)
     agent = sub.add_parser("agent", help="run one UAV agent process")
     _add_scenario_args(agent, required=True)
     _add_zenoh_args(agent)
     agent.add_argument("--id", required=True, action="append",
                        help="the UAV's id in the scenario; given again, each more UAV hosted in this process")
+    _add_recording_verbs(sub)
     return p
+
+
+def _add_record_arg(p: argparse.ArgumentParser) -> None:
+    from swarm.outputs.recording import DEFAULT_RECORD, RECORD_LEVELS
+
+    p.add_argument("--record", choices=RECORD_LEVELS, default=DEFAULT_RECORD,
+                   help=f"the run's recording, mission.mcap: light without the maps (default: {DEFAULT_RECORD})")
+
+
+def _add_recording_verbs(sub: argparse._SubParsersAction) -> None:
+    replay = sub.add_parser("replay", help="print or draw a step of a run's recording (mission.mcap)")
+    replay.add_argument("run_dir", help="the run folder (or its mission.mcap)")
+    replay.add_argument("--step", type=int, default=-1, help="the step (default: the last; negative from the end)")
+    replay.add_argument("--out", help="draw the step to this PNG instead of printing it")
+    animate = sub.add_parser("animate", help="animate a run's recording: the scene and the maps")
+    animate.add_argument("run_dir", help="the run folder (or its mission.mcap)")
+    animate.add_argument("--out", help="mission.mp4 or a .gif (default: <run folder>/mission.mp4)")
+    animate.add_argument("--every", type=_positive_int, help="a frame every this many steps (default: metrics.every_steps)")
+    animate.add_argument("--fps", type=_positive_int, default=10, help="frames per second (default: 10)")
 
 
 def _add_deploy_args(deploy: argparse.ArgumentParser) -> None:
@@ -180,11 +207,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"swarm: {refusal}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if args.runner == "inproc":
-        summary = _run_inproc(sc, out)
+        summary = _run_inproc(sc, out, args.record)
     else:
         from swarm.drivers.runtime.run import run_zenoh
 
-        zenoh_summary = asyncio.run(run_zenoh(sc, out, args.mode, args.zenoh_config, args.agents_per_process, args.secure))
+        zenoh_summary = asyncio.run(run_zenoh(sc, out, args.mode, args.zenoh_config, args.agents_per_process, args.secure,
+                                              args.record))
         if zenoh_summary is None:
             return EXIT_FAILED
         summary = zenoh_summary
@@ -193,11 +221,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     return EXIT_INTERRUPTED if summary.get("interrupted") else 0
 
 
-def _run_inproc(sc: Scenario, out: Path) -> dict:
+def _run_inproc(sc: Scenario, out: Path, record: RecordLevel) -> dict:
     from swarm.drivers.lockstep import run_inproc
     from swarm.outputs.run_folder import write_run
 
-    result = run_inproc(sc)
+    result = run_inproc(sc, record=record, record_dir=out)
     summary = result.summary()
     maps, footprints = result.final_maps_and_footprints()
     rec = result.recorder
@@ -262,6 +290,38 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_replay(args: argparse.Namespace) -> int:
+    from swarm.outputs.replay import RecordingError, read_recording, step_text
+
+    try:
+        rep = read_recording(Path(args.run_dir), with_maps=args.out is not None)
+        if args.out is None:
+            print(step_text(rep, args.step))
+            return 0
+        from swarm.outputs.animate import draw_step
+
+        draw_step(rep, args.step, Path(args.out))
+    except RecordingError as e:
+        print(f"swarm: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"Step {rep.state(args.step)['step']} drawn: {args.out}")
+    return 0
+
+
+def cmd_animate(args: argparse.Namespace) -> int:
+    from swarm.outputs.animate import animate
+    from swarm.outputs.replay import RecordingError, read_recording, recording_path
+
+    out = Path(args.out) if args.out else recording_path(Path(args.run_dir)).with_name("mission.mp4")
+    try:
+        frames = animate(read_recording(Path(args.run_dir)), out, args.every, args.fps)
+    except (RecordingError, ValueError) as e:
+        print(f"swarm: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"{frames} frames: {out}")
+    return 0
+
+
 def cmd_child(args: argparse.Namespace) -> int:
     from swarm.drivers.runtime.run import serve_child
 
@@ -302,7 +362,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         stream=sys.stderr,
     )
     handlers = {"run": cmd_run, "sweep": cmd_sweep, "plot": cmd_plot, "scenario": cmd_scenario,
-                "bench": cmd_bench, "router": cmd_router, "deploy": cmd_deploy, "world": cmd_child, "agent": cmd_child}
+                "bench": cmd_bench, "router": cmd_router, "deploy": cmd_deploy, "world": cmd_child, "agent": cmd_child,
+                "replay": cmd_replay, "animate": cmd_animate}
     try:
         return handlers[args.command](args)
     except (ScenarioError, SweepError) as e:

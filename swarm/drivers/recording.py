@@ -45,6 +45,7 @@ class RecordingSink:
         self.modes: dict[str, str] = {}
         self.seeing: dict[str, tuple[str, ...]] = {}
         self.found: set[str] = set()
+        self.closed = False
 
     def __call__(self, truth: Truth, reports: Mapping[str, AgentReport]) -> None:
         t_s = truth.step * self.dt_s
@@ -77,7 +78,10 @@ class RecordingSink:
         return tuple(out)
 
     def close(self, links: Mapping[str, Any] | None) -> None:
-        self.writer.close(links)
+        """Finish the file (again: nothing), with the run's per-link counters if given."""
+        if not self.closed:
+            self.closed = True
+            self.writer.close(links)
 
 
 TILT_STEP_RAD = 1e-3

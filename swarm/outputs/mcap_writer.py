@@ -26,6 +26,7 @@ from foxglove.channels import GridChannel, LogChannel, SceneUpdateChannel
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from foxglove.messages import Grid, Log, LogLevel, PackedElementField, PackedElementFieldNumericType, Vector2
 
+from swarm.config import loader as scn
 from swarm.config.ids import natural_sorted
 from swarm.config.types import Scenario
 from swarm.outputs import recording as names
@@ -72,6 +73,8 @@ class McapWriter:
         self.totals: dict[str, int] = {}
         self.last_t_s = 0.0
         self.areas.log(areas_update(sc), log_time=0)
+        self.writer.attach(log_time=0, create_time=0, name=names.SCENARIO_ATTACHMENT, media_type="application/toml",
+                           data=scn.to_toml(sc).encode())
 
     def frame(self, f: Frame) -> None:
         t_ns = names.nanoseconds(f.t_s)

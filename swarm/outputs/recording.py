@@ -37,6 +37,9 @@ Topics (Foxglove schemas, protobuf, unless said JSON):
   of the maps (``swarm replay`` reads it, the test checks every CRC).
   zstd packs it to about half.
 
+The resolved scenario is attached (``scenario.toml``), so a recording is
+read back without its run folder.
+
 Levels (``--record``): ``none``, no file; ``light``, all but the maps;
 ``full``, with them (the default: see :data:`DEFAULT_RECORD`).
 """
@@ -55,6 +58,7 @@ RECORD_LEVELS: tuple[RecordLevel, ...] = get_args(RecordLevel)
 # (README, Recordings); sweeps write none.
 DEFAULT_RECORD: RecordLevel = "full"
 RECORDING = "mission.mcap"
+SCENARIO_ATTACHMENT = "scenario.toml"  # the resolved scenario, attached: a recording reads back alone
 FRAME_ID = "map"  # the mission area's frame: x east, y north, z up, metres, origin at its lower-left corner
 
 TOPIC_AREAS = "/scene/areas"

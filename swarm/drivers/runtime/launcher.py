@@ -38,6 +38,7 @@ from swarm.config.vocab import TimeMode
 from swarm.drivers.runtime.busplan import plan_bus
 from swarm.drivers.runtime.common import CONNECT_TIMEOUT_MS, BadInput
 from swarm.drivers.runtime.forkserver_client import ForkServer
+from swarm.outputs.recording import RecordLevel
 from swarm.outputs.run_folder import SUMMARY, write_text_atomic
 from swarm.protocol import keys, wire
 from swarm.protocol.messages import CtlMessage
@@ -251,12 +252,14 @@ async def open_swarm(
     zenoh_config: str | None = None,
     agents_per_process: int = 1,
     secure: bool = False,
+    record: RecordLevel = "none",
 ) -> AsyncIterator[LiveSwarm]:
     """Start a swarm; the world process is the run's Zenoh router (one hop
     fewer on the lockstep's critical path than a separate router), the agents
     and the launcher connect to it as clients, ``agents_per_process`` agents
     in each agent process (:func:`agent_hosts`); ``zenoh_config`` and
-    ``secure`` as in :mod:`~swarm.drivers.runtime.busplan`."""
+    ``secure`` as in :mod:`~swarm.drivers.runtime.busplan`; ``record``:
+    the world's recording (``swarm.drivers.recording``)."""
     t0 = time.time()
     out.mkdir(parents=True, exist_ok=True)  # noqa: ASYNC240 (once, before anything runs)
     scenario_path = out / "scenario.toml"
@@ -269,7 +272,8 @@ async def open_swarm(
     server: ForkServer | None = None
     try:
         base = _child_args("world", scenario_path, run_id, mode, plan.config("world"))
-        world_args = ["--listen", plan.listen, "--out", str(out), "--t0", repr(t0), "--launcher-pid", str(os.getpid())]
+        world_args = ["--listen", plan.listen, "--out", str(out), "--t0", repr(t0), "--launcher-pid", str(os.getpid()),
+                      "--record", record]
         procs["world"] = await spawn(out, "world", base + world_args)
         if os.environ.get(FORKSERVER_ENV, "1") != "0":
             log_path(out, "forkserver").parent.mkdir(parents=True, exist_ok=True)  # noqa: ASYNC240 (once)

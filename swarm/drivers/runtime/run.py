@@ -17,6 +17,7 @@ from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
 from swarm.drivers.runtime.common import CONNECT_TIMEOUT_MS, install_stop_signals
 from swarm.drivers.runtime.launcher import ProcessFailed, open_swarm
+from swarm.outputs.recording import RecordLevel
 from swarm.outputs.run_folder import default_run_dir
 
 log = logging.getLogger(__name__)
@@ -48,14 +49,16 @@ class ProgressLine:
 
 
 async def run_zenoh(
-    sc: Scenario, out: Path, mode: TimeMode, zenoh_config: str | None, agents_per_process: int = 1, secure: bool = False
+    sc: Scenario, out: Path, mode: TimeMode, zenoh_config: str | None, agents_per_process: int = 1, secure: bool = False,
+    record: RecordLevel = "none",
 ) -> dict[str, Any] | None:
-    """Run a swarm of processes; the summary, or None if a process failed."""
+    """Run a swarm of processes; the summary, or None if a process failed
+    (``record``: the world's recording, ``mission.mcap``)."""
     stop = asyncio.Event()
     install_stop_signals(stop)
     line = ProgressLine(sc.mission.steps)
     try:
-        async with open_swarm(sc, out, mode, zenoh_config, agents_per_process, secure) as live:
+        async with open_swarm(sc, out, mode, zenoh_config, agents_per_process, secure, record) as live:
             finished = asyncio.create_task(live.wait_finished(float("inf"), line))
             stopped = asyncio.create_task(stop.wait())
             await asyncio.wait({finished, stopped}, return_when=asyncio.FIRST_COMPLETED)
@@ -119,7 +122,8 @@ async def _serve_child(kind: str, args: argparse.Namespace, sc: Scenario) -> int
     try:
         if kind == "world":
             out = Path(args.out) if args.out else default_run_dir(sc)
-            return await run_world(sc, args.run_id, bus, args.mode, out, args.t0, args.watch_launcher, args.launcher_pid)
+            return await run_world(sc, args.run_id, bus, args.mode, out, args.t0, args.watch_launcher, args.launcher_pid,
+                                   args.record)
         return await run_agents(sc, args.id, args.run_id, bus, args.mode, args.watch_launcher)
     finally:
         await bus.aclose()

@@ -7,7 +7,8 @@ is not waited for, leaves the world at k, and the summary says so), record,
 advance. Realtime: tick every ``dt_s`` of wall time and use the newest
 command of each UAV, waiting for nobody. At the end it tells everyone to
 stop, collects the agents' final maps and counters, and writes the run
-folder.
+folder; with ``record`` (not ``none``), the recording ``mission.mcap``,
+fed from the recorder as the in-process driver feeds it.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
 from swarm.core.camera import footprint_polygon
 from swarm.drivers.radio import counters_from_wire
+from swarm.drivers.recording import RecordingSink, open_recording
 from swarm.drivers.runtime.common import (
     HINT_AFTER_S,
     STARTUP_TIMEOUT_S,
@@ -43,6 +45,7 @@ from swarm.drivers.runtime.common import (
     max_rss_mib,
     wait_for,
 )
+from swarm.outputs.recording import RecordLevel
 from swarm.outputs.run_folder import write_run
 from swarm.protocol import checks, keys, wire
 from swarm.protocol.messages import CmdMessage, CtlMessage, FinalMessage, ObsMessage
@@ -59,9 +62,9 @@ DONE = "done"  # the reason of the world's own stop message
 class WorldProcess:
     def __init__(
         self, sc: Scenario, run_id: str, bus: Bus, mode: TimeMode, out: Path, t0_wall_s: float, watch_launcher: bool,
-        launcher_pid: int | None = None,
+        launcher_pid: int | None = None, record: RecordLevel = "none",
     ) -> None:
-        self.sc, self.run, self.bus, self.mode, self.out = sc, run_id, bus, mode, out
+        self.sc, self.run, self.bus, self.mode, self.out, self.record = sc, run_id, bus, mode, out, record
         self.t0_wall_s, self.watch_launcher, self.launcher_pid = t0_wall_s, watch_launcher, launcher_pid
         self.side = WorldSide(sc, "zenoh")
         self.side.recorder.mode = mode
@@ -84,6 +87,7 @@ class WorldProcess:
         self.tick_lateness_ms: list[float] = []
         self._progress_news: dict[str, Any] = {}
         self._progress_at = -math.inf
+        self.recording: RecordingSink | None = None
 
     # --- inbound -------------------------------------------------------------
     def _pump(self, step: int) -> None:
@@ -131,6 +135,7 @@ class WorldProcess:
             if self._launcher_gone():  # killed at start-up (its fork server ends the agents)
                 raise RuntimeFailure("the launcher is gone before the first step: nothing to run")
             self.runtime["startup_s"] = time.time() - self.t0_wall_s if self.t0_wall_s else None
+            self.recording = open_recording(self.sc, self.out, self.record, self.side.recorder)
             if self.stop.is_set():
                 log.info("stopped before step 0, waiting for %s", sorted(self._expected() - self.members.alive))
             else:
@@ -147,6 +152,8 @@ class WorldProcess:
             await self._collect_finals()
             self._write(wall_s)
         finally:
+            if self.recording is not None:  # a run that failed keeps its recording up to there
+                self.recording.close(None)
             token.undeclare()
             self.check.close()
 
@@ -322,6 +329,8 @@ class WorldProcess:
             "agent_busy_s": {u: f.stats.get("busy_s") for u, f in sorted(self.finals.items())},
             "agent_prepared_steps": {u: f.stats.get("prepared_steps") for u, f in sorted(self.finals.items())},
         }
+        if self.recording is not None:
+            self.recording.close(summary["comm"])
         maps = {u: f.q for u, f in self.finals.items()}
         rec.close_snapshots(maps)
         write_run(self.out, self.sc, summary, rec.rows, maps, self._footprints(), rec.snapshots, rec.strip.dropped)
@@ -357,9 +366,9 @@ def _latency(finals: dict[str, FinalMessage]) -> dict[str, float | None]:
 
 async def run_world(
     sc: Scenario, run_id: str, bus: Bus, mode: TimeMode, out: Path, t0_wall_s: float = 0.0, watch_launcher: bool = False,
-    launcher_pid: int | None = None,
+    launcher_pid: int | None = None, record: RecordLevel = "none",
 ) -> int:
-    world = WorldProcess(sc, run_id, bus, mode, out, t0_wall_s, watch_launcher, launcher_pid)
+    world = WorldProcess(sc, run_id, bus, mode, out, t0_wall_s, watch_launcher, launcher_pid, record)
     install_stop_signals(world.stop, world.notify)
     try:
         await world.serve()
