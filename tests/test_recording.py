@@ -88,7 +88,8 @@ def test_the_states_are_the_timelines_and_stamped_with_mission_time(run_dir: Pat
         assert np.allclose(st["targets"], row["targets"], atol=1e-3)
     summary = json.loads((run_dir / "summary.json").read_text())
     assert rep.links == summary["comm"]
-    assert sum(r["bytes_sent"]["uav-1"] for r in rep.radio) == rep.radio[-1]["bytes_sent_total"]["uav-1"] > 0
+    sent = [r["uavs"]["uav-1"]["bytes_sent"] for r in rep.radio]
+    assert len(sent) == 100 and sum(sent) == rep.radio[-1]["uavs"]["uav-1"]["bytes_sent_total"] > 0
 
 
 def test_a_mode_switch_is_an_event_at_its_step(run_dir: Path) -> None:
@@ -189,3 +190,18 @@ async def test_the_zenoh_world_writes_the_inproc_recording(tmp_path: Path) -> No
         await live.wait_finished(120)
     mine, theirs = ((tmp_path / n / names.RECORDING).read_bytes() for n in ("zenoh", "inproc"))
     assert mine == theirs
+
+
+def test_the_shipped_foxglove_layout_is_the_default_scenarios_and_names_recorded_topics(run_dir: Path) -> None:
+    from swarm.outputs.layout import layout_text
+
+    shipped = Path(__file__).resolve().parents[1] / "deploy" / "foxglove-layout.json"
+    assert shipped.read_text() == layout_text([u.id for u in scn.load(None).uavs])
+    with open(run_dir / names.RECORDING, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None
+    recorded = {c.topic for c in summary.channels.values()}
+    text = shipped.read_text()
+    panel_topics = set(json.loads(text)["content"]["items"][0]["content"]["config"]["topics"])
+    assert panel_topics <= recorded and names.TOPIC_EVENTS in recorded
+    assert '/radio.uavs[:]{id==\\"uav-2\\"}.bytes_sent' in text and '/state.uavs[:]{id==\\"uav-1\\"}.mode' in text

@@ -99,14 +99,15 @@ class _View:
         self.trails = {u: self.ax.plot([], [], color=c, lw=1.0, label=u if len(uavs) <= 8 else None)[0]
                        for u, c in self.colours.items()}
         self.heads = {u: self.ax.plot([], [], marker="^", color=c, ms=8)[0] for u, c in self.colours.items()}
-        self.feet = {u: self.ax.add_patch(Polygon(np.zeros((3, 2)), closed=True, fill=False, ec=c, lw=1.2))
-                     for u, c in self.colours.items()}
+        self.feet = {u: Polygon(np.zeros((3, 2)), closed=True, fill=False, ec=c, lw=1.2) for u, c in self.colours.items()}
+        for patch in self.feet.values():
+            self.ax.add_patch(patch)
         self.targets = self.ax.plot([], [], ls="", marker="*", color="red", ms=10, label="target")[0]
         self.ax.legend(loc="upper right", fontsize=7)
         self.track_patches: list[Any] = []
         self.images, self.map_axes = {}, {}
         bx, by = sc.mission.size_m
-        blank = np.full(Grid(tuple(sc.mission.size_m), sc.mission.cell_m).shape, 0.5)
+        blank = np.full(Grid((bx, by), sc.mission.cell_m).shape, 0.5)
         for i, uid in enumerate(self.ids):
             ax = self.fig.add_subplot(nrows, ncols, 2 + i % 2 + (i // 2) * ncols)
             self.images[uid] = ax.imshow(blank, cmap="gray", vmin=0.0, vmax=1.0, origin="lower", extent=(0, bx, 0, by),

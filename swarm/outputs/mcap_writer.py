@@ -37,12 +37,13 @@ OBJECT = {"type": "object"}
 STATE_SCHEMA = {"type": "object", "title": "swarm state", "properties": {
     "step": {"type": "integer"}, "t_s": {"type": "number"},
     "targets": {"type": "array", "items": {"type": "array", "items": {"type": "number"}}},
-    "uavs": {"type": "object", "additionalProperties": {"type": "object", "properties": {
-        "x_m": {"type": "number"}, "y_m": {"type": "number"}, "heading_rad": {"type": "number"},
+    "uavs": {"type": "array", "items": {"type": "object", "properties": {
+        "id": {"type": "string"}, "x_m": {"type": "number"}, "y_m": {"type": "number"}, "heading_rad": {"type": "number"},
         "pan_rad": {"type": "number"}, "tilt_rad": {"type": "number"}, "mode": {"type": "string"},
         "tracks": {"type": "array"}, "detected": {"type": "array"}}}}}}
 RADIO_SCHEMA = {"type": "object", "title": "radio", "properties": {
-    "step": {"type": "integer"}, "bytes_sent": {"type": "object"}, "bytes_sent_total": {"type": "object"}}}
+    "step": {"type": "integer"}, "uavs": {"type": "array", "items": {"type": "object", "properties": {
+        "id": {"type": "string"}, "bytes_sent": {"type": "integer"}, "bytes_sent_total": {"type": "integer"}}}}}}
 
 
 def _options() -> MCAPWriteOptions:
@@ -84,10 +85,11 @@ class McapWriter:
         if trails is not None:
             self.trails.log(trails, log_time=t_ns)
         self.state.log(_dumps(_state(f)), log_time=t_ns)
+        radio = []
         for uid, n in f.radio_bytes.items():
             self.totals[uid] = self.totals.get(uid, 0) + n
-        self.radio.log(_dumps({"step": f.step, "bytes_sent": f.radio_bytes, "bytes_sent_total": dict(self.totals)}),
-                       log_time=t_ns)
+            radio.append({"id": uid, "bytes_sent": n, "bytes_sent_total": self.totals[uid]})
+        self.radio.log(_dumps({"step": f.step, "uavs": radio}), log_time=t_ns)
         for text in f.events:
             self.events.log(Log(timestamp=timestamp(f.t_s), level=LogLevel.Info, message=text, name="swarm"),
                             log_time=t_ns)
@@ -148,12 +150,12 @@ class MapEncoder:
 
 
 def _state(f: Frame) -> dict[str, Any]:
-    uavs = {}
+    uavs = []
     for uid, (x_m, y_m, heading_rad) in f.uavs.items():
         pan_rad, tilt_rad = f.gimbals.get(uid, (0.0, 0.0))
-        uavs[uid] = {
-            "x_m": x_m, "y_m": y_m, "heading_rad": heading_rad, "pan_rad": pan_rad, "tilt_rad": tilt_rad,
+        uavs.append({
+            "id": uid, "x_m": x_m, "y_m": y_m, "heading_rad": heading_rad, "pan_rad": pan_rad, "tilt_rad": tilt_rad,
             "mode": f.modes.get(uid), "tracks": [list(t) for t in f.tracks.get(uid, ())],
             "detected": list(f.detected.get(uid, ())),
-        }
+        })
     return {"step": f.step, "t_s": round(f.t_s, 9), "targets": f.target_xy.tolist(), "uavs": uavs}

@@ -19,11 +19,13 @@ Topics (Foxglove schemas, protobuf, unless said JSON):
 - ``/scene/trails`` (SceneUpdate, every 5th step): each UAV's trail, a
   point every 5 steps over the last 600;
 - ``/state`` (JSON, every step): the same facts as numbers, for the Plot,
-  State Transitions and Raw Messages panels, and for ``swarm replay``;
+  State Transitions and Raw Messages panels, and for ``swarm replay``; the
+  UAVs are a list of objects with an ``id``, so that a panel's message path
+  picks one as ``/state.uavs[:]{id=="uav-1"}.mode``;
 - ``/events`` (Log, when something happens): mode changes, the first
   detection of each target, a UAV starting to see a target;
 - ``/radio`` (JSON, every step): radio bytes each UAV sent at the step and
-  in all so far; ``/radio/links`` (JSON, once at the end): netem's counters
+  in all so far (``/radio.uavs[:]{id=="uav-1"}.bytes_sent``); ``/radio/links`` (JSON, once at the end): netem's counters
   per directed link, as in the summary's ``comm`` (the agents over Zenoh
   hold their links' counters until the end, so per link there is no
   per-step figure that both runners share);

@@ -3,7 +3,7 @@ schemas decoded from the file itself by ``mcap-protobuf-support``).
 
 :func:`read_recording` gives a :class:`Replay`: the attached scenario, each
 step's state (the ``/state`` JSON: poses, gimbals, modes, tracks,
-detections, targets), the radio figures, the events, the per-link counters
+detections, targets; its list of UAVs made a dict by id), the radio figures, the events, the per-link counters
 and, from a ``full`` recording, each UAV's map on every metric step: the
 exact float64 grid (``/maps/<uav>/exact``), or the byte grid / 255 where
 only that is there. :func:`step_text` prints a step; :func:`timeline_rows`
@@ -80,6 +80,8 @@ def read_recording(where: Path, with_maps: bool = True) -> Replay:
         for _schema, channel, message in reader.iter_messages(topics=[names.TOPIC_STATE, names.TOPIC_RADIO,
                                                                       names.TOPIC_LINKS]):
             body = json.loads(message.data)
+            if "uavs" in body and isinstance(body["uavs"], list):  # by id, as Foxglove's paths filter them
+                body["uavs"] = {u.pop("id"): u for u in body["uavs"]}
             if channel.topic == names.TOPIC_STATE:
                 out.states.append(body)
                 step_of[message.log_time] = body["step"]
@@ -115,10 +117,9 @@ def _read_maps(reader: Any, out: Replay, step_of: dict[int, int]) -> None:
 
 def grid_array(grid: Any) -> np.ndarray:
     """A decoded foxglove.Grid of one field (float64 q, or uint8 round(255 q)) as q, shape (rows, columns)."""
-    kind = np.dtype("<f8") if grid.cell_stride == 8 else np.dtype(np.uint8)
-    flat = np.frombuffer(grid.data, dtype=kind)
-    q = flat.reshape(-1, grid.column_count)
-    return q.copy() if kind == np.dtype("<f8") else q / 255.0
+    if grid.cell_stride == 8:
+        return np.frombuffer(grid.data, dtype="<f8").reshape(-1, grid.column_count).copy()
+    return np.frombuffer(grid.data, dtype=np.uint8).reshape(-1, grid.column_count) / 255.0
 
 
 def step_text(rep: Replay, step: int) -> str:

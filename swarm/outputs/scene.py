@@ -120,8 +120,8 @@ def areas_update(sc: Scenario) -> SceneUpdate:
         lines.append(_loop(_rect(ox, oy, ox + bx, oy + by), GRAY, thickness=1.0))
         texts.append(TextPrimitive(pose=pose_at(ox + bx / 2, oy + by + 60.0), billboard=True, font_size=14.0,
                                    scale_invariant=True, color=BLACK, text=f"{uid}: map"))
-    area = SceneEntity(timestamp=timestamp(0.0), frame_id=FRAME_ID, id="areas", lines=lines, texts=texts)
-    return SceneUpdate(entities=[area])
+    entity = SceneEntity(timestamp=timestamp(0.0), frame_id=FRAME_ID, id="areas", lines=lines, texts=texts)
+    return SceneUpdate(entities=[entity])
 
 
 class SceneBuilder:
