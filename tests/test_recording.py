@@ -88,8 +88,9 @@ def test_the_states_are_the_timelines_and_stamped_with_mission_time(run_dir: Pat
         assert np.allclose(st["targets"], row["targets"], atol=1e-3)
     summary = json.loads((run_dir / "summary.json").read_text())
     assert rep.links == summary["comm"]
-    sent = [r["uavs"]["uav-1"]["bytes_sent"] for r in rep.radio]
-    assert len(sent) == 100 and sum(sent) == rep.radio[-1]["uavs"]["uav-1"]["bytes_sent_total"] > 0
+    sent = [st["uavs"]["uav-1"]["radio_bytes"] for st in rep.states]
+    assert sent == [row["agents"]["uav-1"]["radio_bytes"] for row in rows]
+    assert sum(sent) == rep.states[-1]["uavs"]["uav-1"]["radio_bytes_total"] > 0
 
 
 def test_a_mode_switch_is_an_event_at_its_step(run_dir: Path) -> None:
@@ -162,12 +163,12 @@ def test_cached_footprints_match_the_exact_polygon() -> None:
     sc = scn.load(None)
     fp = Footprints(sc)
     spec = sc.uavs[0]
-    for heading_rad, pan_rad, tilt_rad in ((0.3, 0.0, 0.0), (2.0, 0.4, 0.5), (-1.0, -0.2, 0.9)):
+    for heading_rad, pan_rad, tilt_rad in ((0.3, 0.0, 0.0), (2.0, 0.4, 0.5), (-1.0, -0.2, 0.9), (0.7, 0.1, 0.334)):
         truth = Truth(0, np.zeros((0, 2)), {spec.id: (500.0, 400.0, heading_rad)}, {}, {spec.id: (pan_rad, tilt_rad)})
-        got = fp.of(truth)[spec.id]
+        got = np.array(fp.of(truth)[spec.id])
         pose = CameraPose(500.0, 400.0, spec.altitude_m, heading_rad, pan_rad, tilt_rad)
         exact = footprint_polygon(pose, math.radians(spec.camera.fov_deg), spec.camera.range_m)
-        assert _area(got) == pytest.approx(_area(exact), rel=0.02)
+        assert _area(got) == pytest.approx(_area(exact), rel=0.05)  # its arcs have 16 sides a turn, not 48
         assert _centroid(got) == pytest.approx(_centroid(exact), abs=2.0)
 
 
@@ -204,4 +205,4 @@ def test_the_shipped_foxglove_layout_is_the_default_scenarios_and_names_recorded
     text = shipped.read_text()
     panel_topics = set(json.loads(text)["content"]["items"][0]["content"]["config"]["topics"])
     assert panel_topics <= recorded and names.TOPIC_EVENTS in recorded
-    assert '/radio.uavs[:]{id==\\"uav-2\\"}.bytes_sent' in text and '/state.uavs[:]{id==\\"uav-1\\"}.mode' in text
+    assert '/state.uavs[:]{id==\\"uav-2\\"}.radio_bytes' in text and '/state.uavs[:]{id==\\"uav-1\\"}.mode' in text

@@ -11,7 +11,7 @@ Events: a UAV's mode change, the first detection of each target, and a UAV
 starting to see a target it did not see the step before.
 
 Footprints for the scene come from :class:`Footprints`, which computes a
-camera's ground polygon once per tilt (to 1 mrad) and turns it by the
+camera's ground polygon once per tilt (to 10 mrad) and turns it by the
 camera's azimuth: the exact polygon of the core costs 0.3 ms, more than a
 lockstep step's recording may take.
 """
@@ -22,8 +22,6 @@ import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from swarm.config.types import Scenario
 from swarm.core.camera import CameraPose, footprint_polygon
@@ -49,20 +47,19 @@ class RecordingSink:
 
     def __call__(self, truth: Truth, reports: Mapping[str, AgentReport]) -> None:
         t_s = truth.step * self.dt_s
-        maps = {u: r.q for u, r in sorted(reports.items()) if r.q is not None} if self.with_maps else {}
+        ordered = sorted(reports.items())  # the Zenoh world hears them in any order
+        maps = {u: r.q for u, r in ordered if r.q is not None} if self.with_maps else {}
         self.writer.frame(Frame(
             step=truth.step, t_s=t_s, uavs=dict(sorted(truth.uavs.items())), footprints=self.footprints.of(truth),
-            gimbals=dict(sorted(truth.gimbals.items())),
-            target_xy=truth.target_xy, tracks={u: r.tracks for u, r in sorted(reports.items())},
-            modes={u: r.mode for u, r in sorted(reports.items())}, detected=dict(sorted(truth.detected.items())),
-            radio_bytes={u: r.radio_bytes for u, r in sorted(reports.items())},
-            events=self._events(truth, reports, t_s), maps=maps,
+            gimbals=truth.gimbals, target_xy=truth.target_xy, tracks={u: r.tracks for u, r in ordered},
+            modes={u: r.mode for u, r in ordered}, detected=truth.detected,
+            radio_bytes={u: r.radio_bytes for u, r in ordered}, events=self._events(truth, ordered, t_s), maps=maps,
         ))
 
-    def _events(self, truth: Truth, reports: Mapping[str, AgentReport], t_s: float) -> tuple[str, ...]:
+    def _events(self, truth: Truth, ordered: list[tuple[str, AgentReport]], t_s: float) -> tuple[str, ...]:
         out = []
-        for uid in sorted(reports):
-            mode, before = reports[uid].mode, self.modes.get(uid)
+        for uid, rep in ordered:
+            mode, before = rep.mode, self.modes.get(uid)
             if before is not None and mode != before:
                 out.append(f"{uid}: {before} -> {mode} at {t_s:.1f} s")
             self.modes[uid] = mode
@@ -84,8 +81,8 @@ class RecordingSink:
             self.writer.close(links)
 
 
-TILT_STEP_RAD = 1e-3
-FOOTPRINT_SAMPLES = 24  # of the range circle, a full turn
+TILT_STEP_RAD = 0.01  # the footprint moves by about a metre a step at the default altitudes
+FOOTPRINT_SAMPLES = 16  # of the range circle, a full turn (the exact one: 48)
 
 
 class Footprints:
@@ -93,26 +90,26 @@ class Footprints:
 
     def __init__(self, sc: Scenario) -> None:
         self.specs = {u.id: u for u in sc.uavs}
-        self.shapes: dict[tuple[str, int], np.ndarray] = {}
+        self.shapes: dict[tuple[str, int], list[tuple[float, float]]] = {}
 
-    def of(self, truth: Truth) -> dict[str, np.ndarray]:
+    def of(self, truth: Truth) -> dict[str, list[tuple[float, float]]]:
         out = {}
         for uid, (x_m, y_m, heading_rad) in sorted(truth.uavs.items()):
             if uid in truth.gimbals and uid in self.specs:
                 pan_rad, tilt_rad = truth.gimbals[uid]
                 shape = self._shape(uid, round(tilt_rad / TILT_STEP_RAD))
                 c, s = math.cos(heading_rad + pan_rad), math.sin(heading_rad + pan_rad)
-                out[uid] = shape @ np.array([[c, s], [-s, c]]) + np.array([x_m, y_m])
+                out[uid] = [(x_m + c * px - s * py, y_m + s * px + c * py) for px, py in shape]  # a few points: plain floats
         return out
 
-    def _shape(self, uid: str, tilt_key: int) -> np.ndarray:
+    def _shape(self, uid: str, tilt_key: int) -> list[tuple[float, float]]:
         """The footprint at the origin with the camera's azimuth along +x."""
         key = (uid, tilt_key)
         if key not in self.shapes:
             spec = self.specs[uid]
             pose = CameraPose(0.0, 0.0, spec.altitude_m, 0.0, 0.0, tilt_key * TILT_STEP_RAD)
-            self.shapes[key] = footprint_polygon(pose, math.radians(spec.camera.fov_deg), spec.camera.range_m,
-                                                 FOOTPRINT_SAMPLES)
+            poly = footprint_polygon(pose, math.radians(spec.camera.fov_deg), spec.camera.range_m, FOOTPRINT_SAMPLES)
+            self.shapes[key] = [(float(x), float(y)) for x, y in poly]
         return self.shapes[key]
 
 

@@ -45,7 +45,7 @@ def _three_d(ids: list[str]) -> fl.ThreeDeePanel:
 def layout(uav_ids: list[str]) -> fl.Layout:
     ids = natural_sorted(uav_ids)
     plot = fl.PlotPanel(title="radio bytes sent per step", config=fl.PlotConfig(paths=[
-        fl.PlotSeries(value=_by_id(f"{names.TOPIC_RADIO}.uavs", u, "bytes_sent"), label=u) for u in ids]))
+        fl.PlotSeries(value=_by_id(f"{names.TOPIC_STATE}.uavs", u, "radio_bytes"), label=u) for u in ids]))
     modes = fl.StateTransitionsPanel(title="modes", config=fl.StateTransitionsConfig(paths=[
         fl.StateTransitionsSeries(value=_by_id(f"{names.TOPIC_STATE}.uavs", u, "mode"), label=u) for u in ids]))
     events = fl.LogPanel(title="events", config=fl.LogConfig(topic_to_render=names.TOPIC_EVENTS))

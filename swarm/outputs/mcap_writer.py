@@ -14,13 +14,13 @@ into buffers kept from one to the next.
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import orjson
 from foxglove import Channel, Context, open_mcap
 from foxglove.channels import GridChannel, LogChannel, SceneUpdateChannel
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
@@ -40,10 +40,8 @@ STATE_SCHEMA = {"type": "object", "title": "swarm state", "properties": {
     "uavs": {"type": "array", "items": {"type": "object", "properties": {
         "id": {"type": "string"}, "x_m": {"type": "number"}, "y_m": {"type": "number"}, "heading_rad": {"type": "number"},
         "pan_rad": {"type": "number"}, "tilt_rad": {"type": "number"}, "mode": {"type": "string"},
-        "tracks": {"type": "array"}, "detected": {"type": "array"}}}}}}
-RADIO_SCHEMA = {"type": "object", "title": "radio", "properties": {
-    "step": {"type": "integer"}, "uavs": {"type": "array", "items": {"type": "object", "properties": {
-        "id": {"type": "string"}, "bytes_sent": {"type": "integer"}, "bytes_sent_total": {"type": "integer"}}}}}}
+        "tracks": {"type": "array"}, "detected": {"type": "array"},
+        "radio_bytes": {"type": "integer"}, "radio_bytes_total": {"type": "integer"}}}}}}
 
 
 def _options() -> MCAPWriteOptions:
@@ -51,7 +49,8 @@ def _options() -> MCAPWriteOptions:
 
 
 def _dumps(obj: Any) -> bytes:
-    return json.dumps(obj, separators=(",", ":")).encode()
+    """Compact JSON (orjson: a tenth of the json module's time, on the lockstep's path)."""
+    return orjson.dumps(obj, option=orjson.OPT_SERIALIZE_NUMPY)
 
 
 class McapWriter:
@@ -67,7 +66,6 @@ class McapWriter:
         self.trails = SceneUpdateChannel(names.TOPIC_TRAILS, context=self.ctx)
         self.state = Channel(names.TOPIC_STATE, schema=STATE_SCHEMA, context=self.ctx)
         self.events = LogChannel(names.TOPIC_EVENTS, context=self.ctx)
-        self.radio = Channel(names.TOPIC_RADIO, schema=RADIO_SCHEMA, context=self.ctx)
         self.links = Channel(names.TOPIC_LINKS, schema=OBJECT, context=self.ctx)
         self.builder = SceneBuilder(sc)
         self.maps = MapEncoder(sc) if level == "full" else None
@@ -84,12 +82,9 @@ class McapWriter:
         trails = self.builder.trails_update(f)
         if trails is not None:
             self.trails.log(trails, log_time=t_ns)
-        self.state.log(_dumps(_state(f)), log_time=t_ns)
-        radio = []
         for uid, n in f.radio_bytes.items():
             self.totals[uid] = self.totals.get(uid, 0) + n
-            radio.append({"id": uid, "bytes_sent": n, "bytes_sent_total": self.totals[uid]})
-        self.radio.log(_dumps({"step": f.step, "uavs": radio}), log_time=t_ns)
+        self.state.log(_dumps(_state(f, self.totals)), log_time=t_ns)
         for text in f.events:
             self.events.log(Log(timestamp=timestamp(f.t_s), level=LogLevel.Info, message=text, name="swarm"),
                             log_time=t_ns)
@@ -149,13 +144,14 @@ class MapEncoder:
         return self.byte.tobytes()
 
 
-def _state(f: Frame) -> dict[str, Any]:
+def _state(f: Frame, radio_totals: Mapping[str, int]) -> dict[str, Any]:
     uavs = []
     for uid, (x_m, y_m, heading_rad) in f.uavs.items():
         pan_rad, tilt_rad = f.gimbals.get(uid, (0.0, 0.0))
         uavs.append({
             "id": uid, "x_m": x_m, "y_m": y_m, "heading_rad": heading_rad, "pan_rad": pan_rad, "tilt_rad": tilt_rad,
-            "mode": f.modes.get(uid), "tracks": [list(t) for t in f.tracks.get(uid, ())],
-            "detected": list(f.detected.get(uid, ())),
+            "mode": f.modes.get(uid), "tracks": f.tracks.get(uid, ()),
+            "detected": f.detected.get(uid, ()), "radio_bytes": f.radio_bytes.get(uid, 0),
+            "radio_bytes_total": radio_totals.get(uid, 0),
         })
-    return {"step": f.step, "t_s": round(f.t_s, 9), "targets": f.target_xy.tolist(), "uavs": uavs}
+    return {"step": f.step, "t_s": round(f.t_s, 9), "targets": np.ascontiguousarray(f.target_xy, dtype=np.float64), "uavs": uavs}

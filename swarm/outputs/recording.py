@@ -19,16 +19,17 @@ Topics (Foxglove schemas, protobuf, unless said JSON):
 - ``/scene/trails`` (SceneUpdate, every 5th step): each UAV's trail, a
   point every 5 steps over the last 600;
 - ``/state`` (JSON, every step): the same facts as numbers, for the Plot,
-  State Transitions and Raw Messages panels, and for ``swarm replay``; the
-  UAVs are a list of objects with an ``id``, so that a panel's message path
-  picks one as ``/state.uavs[:]{id=="uav-1"}.mode``;
+  State Transitions and Raw Messages panels, and for ``swarm replay``, with
+  the radio bytes each UAV sent at the step (``radio_bytes``) and in all so
+  far (``radio_bytes_total``); the UAVs are a list of objects with an
+  ``id``, so that a panel's message path picks one, as
+  ``/state.uavs[:]{id=="uav-1"}.mode``;
 - ``/events`` (Log, when something happens): mode changes, the first
   detection of each target, a UAV starting to see a target;
-- ``/radio`` (JSON, every step): radio bytes each UAV sent at the step and
-  in all so far (``/radio.uavs[:]{id=="uav-1"}.bytes_sent``); ``/radio/links`` (JSON, once at the end): netem's counters
-  per directed link, as in the summary's ``comm`` (the agents over Zenoh
-  hold their links' counters until the end, so per link there is no
-  per-step figure that both runners share);
+- ``/radio/links`` (JSON, once at the end): netem's counters per directed
+  link, as in the summary's ``comm`` (the agents over Zenoh hold their
+  links' counters until the end, so per link there is no per-step figure
+  that both runners share);
 - ``/maps/<uav>`` (Grid, one byte a cell, round(255 q), ``full`` only): each
   UAV's probability map on metric steps (``metrics.every_steps``), for the
   3D panel;
@@ -68,7 +69,6 @@ TOPIC_SCENE = "/scene"
 TOPIC_TRAILS = "/scene/trails"
 TOPIC_STATE = "/state"
 TOPIC_EVENTS = "/events"
-TOPIC_RADIO = "/radio"
 TOPIC_LINKS = "/radio/links"
 MAP_PREFIX = "/maps/"
 EXACT_SUFFIX = "/exact"
@@ -94,7 +94,7 @@ class Frame:
     step: int
     t_s: float
     uavs: dict[str, tuple[float, float, float]]  # id -> (x_m, y_m, heading_rad)
-    footprints: dict[str, np.ndarray]  # id -> (M, 2) the camera's ground polygon
+    footprints: dict[str, list[tuple[float, float]]]  # id -> the camera's ground polygon, (x_m, y_m) vertices
     gimbals: dict[str, tuple[float, float]]  # id -> (pan_rad, tilt_rad)
     target_xy: np.ndarray  # (T, 2) the true targets
     tracks: dict[str, tuple[tuple[str, float, float, float], ...]]  # id -> confirmed (id, x_m, y_m, sigma_m)

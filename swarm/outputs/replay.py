@@ -3,8 +3,8 @@ schemas decoded from the file itself by ``mcap-protobuf-support``).
 
 :func:`read_recording` gives a :class:`Replay`: the attached scenario, each
 step's state (the ``/state`` JSON: poses, gimbals, modes, tracks,
-detections, targets; its list of UAVs made a dict by id), the radio figures, the events, the per-link counters
-and, from a ``full`` recording, each UAV's map on every metric step: the
+detections, targets, radio bytes; its list of UAVs made a dict by id), the
+events, the per-link counters and, from a ``full`` recording, each UAV's map on every metric step: the
 exact float64 grid (``/maps/<uav>/exact``), or the byte grid / 255 where
 only that is there. :func:`step_text` prints a step; :func:`timeline_rows`
 gives the rows the mission figure draws (``swarm.outputs.figures``).
@@ -38,7 +38,6 @@ class RecordingError(ValueError):
 class Replay:
     scenario: Scenario
     states: list[dict[str, Any]]  # the /state messages, in step order
-    radio: list[dict[str, Any]]
     events: list[tuple[int, str]]  # (step, text)
     links: dict[str, Any] | None
     maps: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)  # step -> uav -> q
@@ -75,18 +74,15 @@ def read_recording(where: Path, with_maps: bool = True) -> Replay:
     with open(path, "rb") as fh:
         reader = make_reader(fh, decoder_factories=[DecoderFactory()])
         sc = _scenario(reader)
-        out = Replay(sc, [], [], [], None)
+        out = Replay(sc, [], [], None)
         step_of: dict[int, int] = {}
-        for _schema, channel, message in reader.iter_messages(topics=[names.TOPIC_STATE, names.TOPIC_RADIO,
-                                                                      names.TOPIC_LINKS]):
+        for _schema, channel, message in reader.iter_messages(topics=[names.TOPIC_STATE, names.TOPIC_LINKS]):
             body = json.loads(message.data)
             if "uavs" in body and isinstance(body["uavs"], list):  # by id, as Foxglove's paths filter them
                 body["uavs"] = {u.pop("id"): u for u in body["uavs"]}
             if channel.topic == names.TOPIC_STATE:
                 out.states.append(body)
                 step_of[message.log_time] = body["step"]
-            elif channel.topic == names.TOPIC_RADIO:
-                out.radio.append(body)
             else:
                 out.links = body
         for _s, _c, message, log in reader.iter_decoded_messages(topics=[names.TOPIC_EVENTS]):

@@ -81,7 +81,7 @@ def map_origin(sc: Scenario, index: int) -> tuple[float, float]:
 
 
 def _loop(points: Sequence[tuple[float, float]], colour: Color, z_m: float = 0.0, thickness: float = 2.0) -> LinePrimitive:
-    pts = [Point3(x=float(x), y=float(y), z=z_m) for x, y in points]
+    pts = [Point3(x=x, y=y, z=z_m) for x, y in points]
     return LinePrimitive(type=LinePrimitiveLineType.LineLoop, pose=ORIGIN, thickness=thickness,
                          scale_invariant=True, points=pts, color=colour)
 
@@ -132,6 +132,7 @@ class SceneBuilder:
         self.colours = uav_colours(sc)
         self.faint = uav_colours(sc, alpha=0.25)
         self.trails: dict[str, list[Point3]] = {}
+        self.target_size = Vector3(x=2 * TARGET_RADIUS_M, y=2 * TARGET_RADIUS_M, z=2 * TARGET_RADIUS_M)
         self.delete_all = [SceneEntityDeletion(timestamp=timestamp(0.0), type=SceneEntityDeletionType.All, id="")]
 
     def update(self, f: Frame) -> SceneUpdate:
@@ -156,22 +157,22 @@ class SceneBuilder:
             entities.append(SceneEntity(timestamp=ts, frame_id=FRAME_ID, id=f"trail/{uid}", lines=[line]))
         return SceneUpdate(deletions=self.delete_all, entities=entities)
 
-    def _uav(self, uid: str, pose: tuple[float, float, float], f: Frame, ts: Timestamp) -> SceneEntity:
-        x_m, y_m, heading_rad = pose
+    def _uav(self, uid: str, xyh: tuple[float, float, float], f: Frame, ts: Timestamp) -> SceneEntity:
+        x_m, y_m, heading_rad = xyh
         z_m = self.altitude_m.get(uid, 0.0)
         colour = self.colours.get(uid, BLACK)
-        foot = f.footprints.get(uid)
-        lines = [_loop(foot.tolist(), colour, z_m=1.0)] if foot is not None and len(foot) >= 3 else []
-        arrow = ArrowPrimitive(pose=pose_at(x_m, y_m, z_m, heading_rad), shaft_length=ARROW_M * 0.6,
-                               shaft_diameter=10.0, head_length=ARROW_M * 0.4, head_diameter=30.0, color=colour)
-        label = TextPrimitive(pose=pose_at(x_m, y_m, z_m + 40.0), billboard=True, font_size=13.0, scale_invariant=True,
-                              color=colour, text=f"{uid}: {f.modes.get(uid, '?')}")
+        foot = f.footprints.get(uid, ())
+        lines = [_loop(foot, colour, z_m=1.0)] if len(foot) >= 3 else []
+        pose = pose_at(x_m, y_m, z_m, heading_rad)  # the label (a billboard) shares the arrow's
+        arrow = ArrowPrimitive(pose=pose, shaft_length=ARROW_M * 0.6, shaft_diameter=10.0, head_length=ARROW_M * 0.4,
+                               head_diameter=30.0, color=colour)
+        label = TextPrimitive(pose=pose, billboard=True, font_size=13.0, scale_invariant=True, color=colour,
+                              text=f"  {uid}: {f.modes.get(uid, '?')}")
         return SceneEntity(timestamp=ts, frame_id=FRAME_ID, id=uid, arrows=[arrow], lines=lines, texts=[label])
 
     def _targets(self, target_xy: np.ndarray, ts: Timestamp) -> SceneEntity:
-        size = Vector3(x=2 * TARGET_RADIUS_M, y=2 * TARGET_RADIUS_M, z=2 * TARGET_RADIUS_M)
-        spheres = [SpherePrimitive(pose=pose_at(float(x), float(y), TARGET_RADIUS_M), size=size, color=RED)
-                   for x, y in target_xy]
+        spheres = [SpherePrimitive(pose=pose_at(x, y, TARGET_RADIUS_M), size=self.target_size, color=RED)
+                   for x, y in target_xy.tolist()]
         return SceneEntity(timestamp=ts, frame_id=FRAME_ID, id="targets", spheres=spheres)
 
     def _tracks(self, uid: str, tracks: tuple[tuple[str, float, float, float], ...], ts: Timestamp) -> SceneEntity:
