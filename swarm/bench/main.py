@@ -48,6 +48,10 @@ noisy. Keys (later work adds its own):
 - ``search_time_chapter_mean_s``, ``time_to_find_all_mean_s`` (per search
   strategy) and their companions: search quality on a fixed 20-case subset
   of the search benchmark (``swarm.bench.search``);
+- ``recording_overhead_ratio``: the default mission's wall time in process
+  with its recording (``--record full``, ``mission.mcap``) over without,
+  the median ratio of ``RECORDING_PAIRS`` pairs of runs;
+  ``recording_full_mib`` the recording's size;
 - ``scale_*``: the cost of the swarm's size, in process (``swarm.bench.scale``)
   and over Zenoh, lockstep and realtime, with memory (``swarm.bench.scale_zenoh``).
 """
@@ -75,6 +79,7 @@ from swarm.core.camera import CameraPose, footprint_cells
 from swarm.core.grid import Grid
 
 SECURE_PAIRS = 3
+RECORDING_PAIRS = 7
 
 
 def _median_s(fn: Callable[[], Any], repeats: int) -> float:
@@ -253,11 +258,34 @@ def bench_fusion(sc: Scenario, repeats: int = 9) -> dict[str, float]:
     return out
 
 
+def bench_recording(sc: Scenario, pairs: int = RECORDING_PAIRS) -> dict[str, float]:
+    """The default mission in process with its recording (``full``) and
+    without, ``pairs`` runs of each taken in turn: the median of the pairs'
+    ratios (a burst of load on this shared machine moves a run by a third,
+    but the two of a pair alike), and the recording's size."""
+    import tempfile
+    from pathlib import Path
+
+    from swarm.drivers.lockstep import run_inproc
+    from swarm.outputs.recording import RECORDING
+
+    walls: dict[bool, list[float]] = {False: [], True: []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(2 * pairs):
+            full = i % 2 == 1
+            out = Path(tmp) / f"run-{i}"
+            walls[full].append(run_inproc(sc, record="full" if full else "none", record_dir=out).wall_time_s)
+        size = (Path(tmp) / "run-1" / RECORDING).stat().st_size
+    ratios = [full / plain for plain, full in zip(walls[False], walls[True])]
+    return {"recording_overhead_ratio": statistics.median(ratios), "recording_full_mib": size / 2**20}
+
+
 def run_bench(quick: bool = False) -> dict[str, Any]:
     sc = scn.load(None)
     out: dict[str, Any] = {}
     out.update(bench_map(sc, quick))
     out.update(bench_mission(sc))
+    out.update(bench_recording(sc, 2 if quick else RECORDING_PAIRS))
     out.update(bench_zenoh(sc, out["mission_wall_s"]))
     out.update(bench_netem(sc, quick))
     out.update(bench_fusion(sc))

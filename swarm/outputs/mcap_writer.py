@@ -84,7 +84,7 @@ class McapWriter:
             self.trails.log(trails, log_time=t_ns)
         for uid, n in f.radio_bytes.items():
             self.totals[uid] = self.totals.get(uid, 0) + n
-        self.state.log(_dumps(_state(f, self.totals)), log_time=t_ns)
+        self.state.base.log(_dumps(_state(f, self.totals)), t_ns)  # bytes: past the wrapper's type checks
         for text in f.events:
             self.events.log(Log(timestamp=timestamp(f.t_s), level=LogLevel.Info, message=text, name="swarm"),
                             log_time=t_ns)
@@ -116,11 +116,11 @@ class MapEncoder:
 
     def log(self, f: Frame, ctx: Context, t_ns: int) -> None:
         ts = timestamp(f.t_s)
+        cell = Vector2(x=self.cell_m, y=self.cell_m)
         for uid, q in f.maps.items():
             shown, exact = self._channels(uid, ctx)
-            ny, nx = q.shape
+            nx = q.shape[1]
             pose = pose_at(*map_origin(self.sc, self.order.get(uid, len(self.order))))
-            cell = Vector2(x=self.cell_m, y=self.cell_m)
             shown.log(Grid(timestamp=ts, frame_id=names.FRAME_ID, pose=pose, column_count=nx, cell_size=cell,
                            row_stride=nx, cell_stride=1, fields=self.field_u8, data=self._bytes(q)), log_time=t_ns)
             data = np.ascontiguousarray(q, dtype="<f8").tobytes()
