@@ -10,6 +10,12 @@ order in either runner: the same file.
 Events: a UAV's mode change, the first detection of each target, and a UAV
 starting to see a target it did not see the step before.
 
+The sink writes in batches of ``BATCH_STEPS`` steps: the truth and the
+reports are frozen values, so a step can wait, and a batch's scenes are
+built and encoded in one tight loop, at half the cost of one a step
+between the agents' work, which leaves the caches cold for it. The file
+is the same (the same frames in the same order).
+
 Footprints for the scene come from :class:`Footprints`, which computes a
 camera's ground polygon once per tilt (to 10 mrad) and turns it by the
 camera's azimuth: the exact polygon of the core costs 0.3 ms, more than a
@@ -44,8 +50,23 @@ class RecordingSink:
         self.seeing: dict[str, tuple[str, ...]] = {}
         self.found: set[str] = set()
         self.closed = False
+        self.pending: list[tuple[Truth, Mapping[str, AgentReport]]] = []
+        self.pending_bytes = 0
 
     def __call__(self, truth: Truth, reports: Mapping[str, AgentReport]) -> None:
+        """Keep the step; every ``BATCH_STEPS`` steps (or ``BATCH_BYTES`` of maps held) write the batch."""
+        self.pending.append((truth, reports))
+        self.pending_bytes += sum(r.q.nbytes for r in reports.values() if r.q is not None)
+        if len(self.pending) >= BATCH_STEPS or self.pending_bytes >= BATCH_BYTES:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the steps held."""
+        for truth, reports in self.pending:
+            self._write(truth, reports)
+        self.pending, self.pending_bytes = [], 0
+
+    def _write(self, truth: Truth, reports: Mapping[str, AgentReport]) -> None:
         t_s = truth.step * self.dt_s
         ordered = sorted(reports.items())  # the Zenoh world hears them in any order
         maps = {u: r.q for u, r in ordered if r.q is not None} if self.with_maps else {}
@@ -78,9 +99,12 @@ class RecordingSink:
         """Finish the file (again: nothing), with the run's per-link counters if given."""
         if not self.closed:
             self.closed = True
+            self.flush()
             self.writer.close(links)
 
 
+BATCH_STEPS = 100
+BATCH_BYTES = 32 << 20  # of maps held (the reports' copies): a big grid flushes every metric step
 TILT_STEP_RAD = 0.01  # the footprint moves by about a metre a step at the default altitudes
 FOOTPRINT_SAMPLES = 16  # of the range circle, a full turn (the exact one: 48)
 
