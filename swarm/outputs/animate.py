@@ -85,63 +85,76 @@ class _View:
     """The figure, drawn once; :meth:`show` moves it to a step."""
 
     def __init__(self, rep: Replay) -> None:
-        self.rep, sc = rep, rep.scenario
-        uavs = [u.id for u in sc.uavs]
+        self.rep = rep
+        uavs = [u.id for u in rep.scenario.uavs]
         self.ids = shown_maps(uavs) if rep.maps else []
         ncols, nrows = 1 + min(len(self.ids), 2), max(1, int(np.ceil(len(self.ids) / 2)))
         self.fig = plt.figure(figsize=(PANEL_IN[0] * ncols, PANEL_IN[1] * nrows))
         self.ax = self.fig.add_subplot(nrows, ncols, 1)
-        draw_area(self.ax, sc)
-        self.colours = uav_colours(uavs)
-        self.track_xy = {u: np.array([[s["uavs"][u]["x_m"], s["uavs"][u]["y_m"]] if u in s["uavs"] else [np.nan] * 2
-                                      for s in rep.states]) for u in uavs}
         self.index = {s["step"]: i for i, s in enumerate(rep.states)}
+        self._scene(uavs)
+        self.images, self.map_axes = self._maps(nrows, ncols)
+        self.fig.tight_layout()
+
+    def _scene(self, uavs: list[str]) -> None:
+        """The area and the artists that move: trails, UAVs, footprints, targets."""
+        draw_area(self.ax, self.rep.scenario)
+        colours = uav_colours(uavs)
+        states = self.rep.states
+        nan = [np.nan, np.nan]
+        self.track_xy = {u: np.array([[s["uavs"][u]["x_m"], s["uavs"][u]["y_m"]] if u in s["uavs"] else nan
+                                      for s in states]) for u in uavs}
         self.trails = {u: self.ax.plot([], [], color=c, lw=1.0, label=u if len(uavs) <= 8 else None)[0]
-                       for u, c in self.colours.items()}
-        self.heads = {u: self.ax.plot([], [], marker="^", color=c, ms=8)[0] for u, c in self.colours.items()}
-        self.feet = {u: Polygon(np.zeros((3, 2)), closed=True, fill=False, ec=c, lw=1.2) for u, c in self.colours.items()}
+                       for u, c in colours.items()}
+        self.heads = {u: self.ax.plot([], [], marker="^", color=c, ms=8)[0] for u, c in colours.items()}
+        self.feet = {u: Polygon(np.zeros((3, 2)), closed=True, fill=False, ec=c, lw=1.2) for u, c in colours.items()}
         for patch in self.feet.values():
             self.ax.add_patch(patch)
         self.targets = self.ax.plot([], [], ls="", marker="*", color="red", ms=10, label="target")[0]
         self.ax.legend(loc="upper right", fontsize=7)
         self.track_patches: list[Any] = []
-        self.images, self.map_axes = {}, {}
+
+    def _maps(self, nrows: int, ncols: int) -> tuple[dict[str, Any], dict[str, Any]]:
+        """A gray map panel per shown UAV (0 black, 0.5 gray, 1 white), as the mission figure's."""
+        sc = self.rep.scenario
         bx, by = sc.mission.size_m
         blank = np.full(Grid((bx, by), sc.mission.cell_m).shape, 0.5)
+        images, axes = {}, {}
         for i, uid in enumerate(self.ids):
             ax = self.fig.add_subplot(nrows, ncols, 2 + i % 2 + (i // 2) * ncols)
-            self.images[uid] = ax.imshow(blank, cmap="gray", vmin=0.0, vmax=1.0, origin="lower", extent=(0, bx, 0, by),
-                                         interpolation="nearest")
+            images[uid] = ax.imshow(blank, cmap="gray", vmin=0.0, vmax=1.0, origin="lower", extent=(0, bx, 0, by),
+                                    interpolation="nearest")
             ax.set_xlabel("x [m]")
             ax.set_ylabel("y [m]")
-            self.map_axes[uid] = ax
-        self.fig.tight_layout()
+            axes[uid] = ax
+        return images, axes
 
     def show(self, step: int) -> None:
-        rep = self.rep
-        st = rep.state(step)
-        i = self.index[st["step"]]
+        st = self.rep.state(step)
+        self._uavs(st, self.index[st["step"]])
+        targets = np.array(st["targets"], dtype=float).reshape(-1, 2)
+        self.targets.set_data(targets[:, 0], targets[:, 1])
+        self._tracks(st)
+        self.ax.set_title(f"{self.rep.scenario.name}: t = {st['t_s']:.1f} s")
+        _, maps = self.rep.maps_at(st["step"])
+        for uid, image in self.images.items():
+            if uid in maps:
+                image.set_data(maps[uid])
+            self.map_axes[uid].set_title(f"{uid}: {st['uavs'].get(uid, {}).get('mode', '?')}")
+
+    def _uavs(self, st: dict[str, Any], i: int) -> None:
+        """Trails up to the step's index ``i``, each UAV where it is, its footprint."""
         for uid, line in self.trails.items():
             xy = self.track_xy[uid][: i + 1]
             line.set_data(xy[:, 0], xy[:, 1])
             here = st["uavs"].get(uid)
             self.heads[uid].set_data([here["x_m"]] if here else [], [here["y_m"]] if here else [])
-        feet = footprints(rep.scenario, st)
+        feet = footprints(self.rep.scenario, st)
         for uid, patch in self.feet.items():
             poly = feet.get(uid)
             patch.set_visible(poly is not None and len(poly) >= 3)
             if poly is not None and len(poly) >= 3:
                 patch.set_xy(poly)
-        targets = np.array(st["targets"], dtype=float).reshape(-1, 2)
-        self.targets.set_data(targets[:, 0], targets[:, 1])
-        self._tracks(st)
-        self.ax.set_title(f"{rep.scenario.name}: t = {st['t_s']:.1f} s")
-        _, maps = rep.maps_at(st["step"])
-        for uid, image in self.images.items():
-            if uid in maps:
-                image.set_data(maps[uid])
-            mode = st["uavs"].get(uid, {}).get("mode", "?")
-            self.map_axes[uid].set_title(f"{uid}: {mode}")
 
     def _tracks(self, st: dict[str, Any]) -> None:
         for p in self.track_patches:

@@ -11,7 +11,7 @@ runner in lockstep.
 Topics (Foxglove schemas, protobuf, unless said JSON):
 
 - ``/scene/areas`` (SceneUpdate, once at t = 0): the map's edge, the flying
-  zone, the search areas;
+  zone, the search areas, an outline where each UAV's map lies;
 - ``/scene`` (SceneUpdate, every step): each UAV's pose (an arrow at its
   altitude), label (id and mode) and camera footprint, the true targets,
   each UAV's confirmed tracks with their 3-sigma discs (the tracks carry
@@ -38,7 +38,8 @@ Topics (Foxglove schemas, protobuf, unless said JSON):
   the float map, and the quantised map's digest would check the byte
   grid only; the float grid is what makes the recording a faithful record
   of the maps (``swarm replay`` reads it, the test checks every CRC).
-  zstd packs it to about half.
+  Most cells are exactly 0.5, and zstd packs both grids of the default
+  mission into a quarter of a megabyte.
 
 The resolved scenario is attached (``scenario.toml``), so a recording is
 read back without its run folder.
@@ -56,8 +57,8 @@ import numpy as np
 
 RecordLevel = Literal["none", "light", "full"]
 RECORD_LEVELS: tuple[RecordLevel, ...] = get_args(RecordLevel)
-# full: the maps are what the run is about, and the default mission's
-# recording costs a few MB and a few per cent of the lockstep's wall time
+# full: the maps are what the run is about, and they add little: 0.26 MB to
+# the default mission's 0.73 MB, about 1 % of the lockstep's wall time
 # (README, Recordings); sweeps write none.
 DEFAULT_RECORD: RecordLevel = "full"
 RECORDING = "mission.mcap"
