@@ -58,7 +58,7 @@ import numpy as np
 RecordLevel = Literal["none", "light", "full"]
 RECORD_LEVELS: tuple[RecordLevel, ...] = get_args(RecordLevel)
 # full: the maps are what the run is about, and they add little: 0.26 MB to
-# the default mission's 0.73 MB, about 1 % of the lockstep's wall time
+# the default mission's 0.73 MB, 1-2 % of the lockstep's wall time
 # (README, Recordings); sweeps write none.
 DEFAULT_RECORD: RecordLevel = "full"
 RECORDING = "mission.mcap"
