@@ -21,6 +21,7 @@ from typing import Any, Coroutine
 
 from swarm.config.types import Scenario
 from swarm.config.vocab import Runner, TimeMode
+from swarm.outputs.recording import RecordLevel
 
 log = logging.getLogger(__name__)
 
@@ -51,12 +52,12 @@ def refusal(sc: Scenario, out: Path, runner: Runner, mode: TimeMode, zenoh_confi
     return None
 
 
-def run_inproc_folder(sc: Scenario, out: Path) -> dict[str, Any]:
-    """The mission in this process, its run folder written; its summary."""
+def run_inproc_folder(sc: Scenario, out: Path, record: RecordLevel = "none") -> dict[str, Any]:
+    """The mission in this process, its run folder written (with ``record``: its recording); its summary."""
     from swarm.drivers.lockstep import run_inproc
     from swarm.outputs.run_folder import write_run
 
-    result = run_inproc(sc)
+    result = run_inproc(sc, record=record, record_dir=out)
     summary = result.summary()
     maps, footprints = result.final_maps_and_footprints()
     rec = result.recorder
@@ -65,14 +66,15 @@ def run_inproc_folder(sc: Scenario, out: Path) -> dict[str, Any]:
 
 
 def run_mission(sc: Scenario, out: Path, runner: Runner, mode: TimeMode = "lockstep", zenoh_config: str | None = None,
-                agents_per_process: int = 1, secure: bool = False) -> dict[str, Any] | None:
-    """Run the mission and write ``out``; its summary, or None if a process of
-    the swarm failed (its log names why)."""
+                agents_per_process: int = 1, secure: bool = False, record: RecordLevel = "none") -> dict[str, Any] | None:
+    """Run the mission and write ``out`` (``record``: the recording, ``mission.mcap``);
+    its summary, or None if a process of the swarm failed (its log names why)."""
     if runner == "inproc":
-        return run_inproc_folder(sc, out)
+        return run_inproc_folder(sc, out, record)
     from swarm.drivers.runtime.run import run_zenoh
 
-    summary: dict[str, Any] | None = run_coroutine(run_zenoh(sc, out, mode, zenoh_config, agents_per_process, secure))
+    summary: dict[str, Any] | None = run_coroutine(
+        run_zenoh(sc, out, mode, zenoh_config, agents_per_process, secure, record))
     return summary
 
 
