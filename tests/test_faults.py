@@ -212,3 +212,19 @@ def test_a_uav_that_dies_for_good_blocks_no_compaction() -> None:
     assert 100 + survivor.book.forget_after < sc.mission.steps - 200
     bound = survivor.book.gone_after + 2 * survivor.checkpoint_every  # records kept while a UAV may come back
     assert survivor.store_size()[0] < bound and survivor.stats["compactions"] > 40
+
+
+def test_the_lost_tail_of_a_dead_life_is_given_up() -> None:
+    """Under 30 % loss the records a UAV sent just before its crash, which
+    its peer did not get, are lost with the process (its restart does not
+    hold them): the peer gives them up after forget_after steps instead of
+    waiting for them for ever, and both stores stay compacted after."""
+    sc = scn.load(None, [RESTART.replace("60", "45"), "mission.duration_s=400", "network.loss=0.3", "seed=3"])
+    result = run_inproc(sc)
+    survivor, restarted = result.brains["uav-1"].fusion, result.brains["uav-2"].fusion
+    assert isinstance(survivor, Replay) and isinstance(restarted, Replay)
+    assert survivor.stats["lost"] > 0
+    bound = survivor.book.gone_after + 2 * survivor.checkpoint_every
+    assert survivor.store_size()[0] < bound and restarted.store_size()[0] < bound
+    clean = run_inproc(scn.load(None, ["mission.duration_s=400", "network.loss=0.3", "seed=3"])).brains["uav-1"].fusion
+    assert isinstance(clean, Replay) and clean.stats["lost"] == 0  # nothing is given up where nobody sat out

@@ -220,9 +220,8 @@ class PeerBook:
     # -- compaction -------------------------------------------------------------
     def held_by_everyone(self, store: RecordStore, step: int) -> int | None:
         """b: every record of a step <= b is held by every UAV (None: unknown).
-        An origin that has been silent for ``forget_after`` steps, of which no
-        UAV's digest goes past everyone's watermark and nothing is held above
-        it, bounds b only to ``step - gone_after`` (a restart of it sends
+        An origin that has been silent for ``forget_after`` steps bounds b only
+        to ``step - gone_after`` (a restart of it sends
         records of later steps); and a peer silent for that long is left
         out (if it comes back, it starts from a floor: ``Replay``'s restart).
         A UAV that died blocks compaction for ``forget_after`` steps; one
@@ -249,13 +248,12 @@ class PeerBook:
         return b
 
     def _finished(self, origin: str, n: int, store: RecordStore, peers: np.ndarray, step: int) -> bool:
-        """Whether ``origin`` has sent its last record, seq ``n``, which everyone holds."""
+        """Whether ``origin`` has been silent for ``forget_after`` steps: it sent
+        its last record (what of it nobody got by now is lost)."""
         o = self.index(origin)
         if origin == self.id or (self.is_heard[o] and step - int(self.heard[o]) <= self.forget_after):
             return False
-        if store.above.get(origin) or store.wm.get(origin, -1) > n or (len(peers) and int(self.W[peers, o].max()) > n):
-            return False
-        return True
+        return True  # silent this long: what it sent and nobody got is lost
 
     def forget(self, dropped: list[Key], store: RecordStore) -> None:
         """Compaction dropped these records from ``store``."""

@@ -125,6 +125,9 @@ below without a pass over records x peers), the checkpoints
   (100 steps in ``tests/test_faults.py``), but what the tracker made of
   them may differ for longer, so a restarted UAV's map is close to the
   oracle's, not always equal to it bit for bit.
+* **Lost records.** What every receiver lost of a UAV that died right after
+  sending it (its restart does not hold it either) is given up after
+  ``forget_after`` steps (:meth:`Replay._give_up_lost`).
   A UAV that died and is not back blocks nobody's compaction once it has
   been silent for ``forget_after`` steps (:meth:`PeerBook.held_by_everyone`).
 
@@ -227,7 +230,9 @@ class Replay:
         self._kept = Checkpoints(checkpoint_every, checkpoints, dense_steps)
         self._view: tuple[int, list[Track]] = (-1, [])  # the confirmed tracks at the end of step k - 1
         self._floor_until = -1  # restarted: the bundles heard until this step raise the floor (ingest)
-        self.stats = {"appended": 0, "rollbacks": 0, "replayed_steps": 0, "duplicates": 0, "stale": 0, "compactions": 0}
+        self.stats = {"appended": 0, "rollbacks": 0, "replayed_steps": 0, "duplicates": 0, "stale": 0, "compactions": 0,
+                      "lost": 0}
+        self._stuck: dict[str, tuple[int, int]] = {}  # origin -> (watermark, since step): the tail of a dead life?
 
     @property
     def dense_steps(self) -> int:
@@ -437,7 +442,45 @@ class Replay:
         return min([step - 1] + live) if live else None
 
     # -- compaction ----------------------------------------------------------
+    def _give_up_lost(self) -> None:
+        """The tail of a dead life: an origin's records missing here above its
+        watermark, below the first record held of a later life of it (one
+        whose step runs ahead of its number by more than the watermark's: the
+        origin sat steps out between, a crash and restart or a freeze), for
+        ``forget_after`` steps while the origin is heard: an origin that holds
+        them sends them again every few steps while a peer lacks them, and
+        the other peers relay them (a record only one peer got, slowly: its
+        relays back off), so these were lost with the process that made
+        them. They are given up (counted as held, ``stats["lost"]``), or
+        their gap would block compaction for good. An origin that never sat
+        out numbers its records by step: nothing of it is ever given up."""
+        book, now, store = self.book, self._done, self.store
+        for origin, n in sorted(store.wm.items()):
+            o, below = book.ix.get(origin), store.step_of(origin, n)
+            later = self._later_life(origin, n, below - n) if below is not None else None
+            heard = o is not None and bool(book.is_heard[o]) and now - int(book.heard[o]) <= book.gone_after
+            if origin == self.id or later is None or not heard:
+                self._stuck.pop(origin, None)
+                continue
+            since = self._stuck.get(origin)
+            if since is None or since[0] != n:
+                self._stuck[origin] = (n, now)
+            elif now - since[1] >= book.forget_after:
+                self.stats["lost"] += sum(1 for s in range(n + 1, later) if s not in store.above[origin])
+                store.adopt(Digest((origin,), np.array([later - 1], dtype=np.int64)))
+                del self._stuck[origin]
+
+    def _later_life(self, origin: str, n: int, offset: int) -> int | None:
+        """The first seq held above ``n`` whose record's step exceeds its seq by
+        more than ``offset`` (the watermark record's step - seq), if any."""
+        for s in sorted(self.store.above.get(origin, ())):
+            rec = self.store.records.get((origin, s))
+            if rec is not None and rec.step - s > offset:
+                return s
+        return None
+
     def _compact(self) -> None:
+        self._give_up_lost()
         self._kept.settle_pending(self.belief)
         b = self.book.held_by_everyone(self.store, self._done)
         s0 = None if b is None else self._kept.rebase(b)

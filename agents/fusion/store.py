@@ -40,6 +40,7 @@ class RecordStore:
         self._wm_arr = np.zeros(0, np.int64)  # the watermarks, aligned with _origins
         self._at: dict[str, int] = {}  # origin -> its place in _origins
         self.adopted: dict[str, list[tuple[int, int]]] = {}  # origin -> seq ranges counted as held, never received
+        self.last_dropped: dict[str, tuple[int, int]] = {}  # origin -> (seq, step) of its newest record compacted away
 
     def holds(self, rec: ObsRecord) -> bool:
         """Whether ``rec`` was ever held (compacted away included)."""
@@ -141,6 +142,14 @@ class RecordStore:
         held |= {(o, s) for o, seqs in self.above.items() for s in seqs}
         return frozenset(held)
 
+    def step_of(self, origin: str, seq: int) -> int | None:
+        """The step of ``origin``'s record ``seq``, if stored or the newest compacted away."""
+        rec = self.records.get((origin, seq))
+        if rec is not None:
+            return rec.step
+        last = self.last_dropped.get(origin)
+        return last[1] if last is not None and last[0] == seq else None
+
     def newest_before(self, origin: str, step: int) -> ObsRecord | None:
         """The newest record of ``origin`` stored of a step < ``step``."""
         for seq in reversed(self.seqs[origin]):  # seqs in step order (see compaction)
@@ -156,6 +165,8 @@ class RecordStore:
         for step, origin, seq in self.keys[:cut]:
             del self.records[(origin, seq)]
             self.by_step.pop(step, None)
+            if seq > self.last_dropped.get(origin, (-1, -1))[0]:
+                self.last_dropped[origin] = (seq, step)
         del self.keys[:cut]
         for origin, seqs in self.seqs.items():
             seqs[:] = [q for q in seqs if (origin, q) in self.records]

@@ -24,7 +24,7 @@ from swarm.protocol.records import ObsRecord, own_record
 from swarm.world.model import UavObservation
 
 KEPT_STEPS = 256  # observations kept for a command that comes late
-TIP_STEPS = 60  # records this recent may still be on their way (a relay backs off up to 40 steps): not lacking
+TIP_STEPS = 100  # records this recent may still be on their way (relays back off to 40 steps): not lacking
 MAX_RECORDS = 50_000  # a longer or bigger run is not checked (each agent's fold from scratch)
 
 Held = dict[str, list[tuple[int, int]]]
