@@ -42,6 +42,7 @@ from swarm.config.schema import ScenarioError
 from swarm.config.types import Scenario
 from swarm.config.vocab import Runner, TimeMode
 from swarm.outputs.run_folder import SNAPSHOT_MAPS, SUMMARY, TIMELINE
+from swarm.sweep.spec import flatten
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -163,7 +164,7 @@ class RunResult:
         rows = []
         for name, counts in links.items():
             sender, _, receiver = name.partition("->")
-            rows.append({"sender": sender, "receiver": receiver, **_flat(counts)})
+            rows.append({"sender": sender, "receiver": receiver, **flatten(counts)})
         return _pandas().DataFrame(rows, columns=None if rows else ["sender", "receiver"])
 
     @functools.cached_property
@@ -211,17 +212,6 @@ class SweepResult:
         return f"<SweepResult {self.dir}: {self.info['name']}, {len(self.results)} runs, {self.info['points']} points>"
 
 
-def _flat(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested tables as one level of dotted names (``dropped.loss``)."""
-    out: dict[str, Any] = {}
-    for k, v in table.items():
-        if isinstance(v, Mapping):
-            out.update(_flat(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
-
-
 def _uav_rows(row: Mapping[str, Any]) -> list[dict[str, Any]]:
     """The timeline rows of one step (a ``timeline.jsonl`` line), a row per UAV."""
     out = []
@@ -234,6 +224,6 @@ def _uav_rows(row: Mapping[str, Any]) -> list[dict[str, Any]]:
             "detected": row["detected"].get(uid, []),
             "mode": report.pop("mode", None),
             "n_tracks": None if tracks is None else len(tracks), "tracks": tracks,
-            **_flat(report),
+            **flatten(report),
         })
     return out

@@ -91,7 +91,8 @@ def test_the_bundles_are_those_of_the_per_peer_rules(n: int, budget: int, seed: 
     for uid in flying:
         assert_same(new[uid].belief, old[uid].belief)
         assert new[uid].holdings() == old[uid].holdings()
-        assert new[uid].stats == old[uid].stats
+        assert {k: v for k, v in new[uid].stats.items() if k != "lost"} == old[uid].stats
+        assert new[uid].stats["lost"] == 0  # nobody sat out: nothing given up
 
 
 def test_a_digest_that_fills_the_budget_sends_the_own_record_alone() -> None:

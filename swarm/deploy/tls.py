@@ -15,6 +15,7 @@ from swarm.deploy.certs import Credentials
 
 TLS = "transport/link/tls"
 LEASE_MS = 2000  # a frozen (SIGSTOP) process is declared dead after this lease
+CONNECT_TIMEOUT_MS = 60_000  # a process started before its router keeps trying this long (every 50-200 ms)
 
 
 def tls_settings(creds: Credentials, name: str) -> dict[str, Any]:
@@ -60,6 +61,7 @@ def client_file(creds: Credentials, name: str, router: str) -> dict[str, Any]:
     return nested({
         "mode": "client",
         "connect/endpoints": [router],
+        "connect/timeout_ms": CONNECT_TIMEOUT_MS,
         "scouting/multicast/enabled": False,
         "transport/link/tx/lease": LEASE_MS,
         **tls_settings(creds, name),
