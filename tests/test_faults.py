@@ -84,6 +84,9 @@ def test_a_frozen_uav_holds_its_place_and_keeps_its_brain() -> None:
     assert rows[29]["agents"]["uav-1"]["mode"] and "uav-1" not in rows[33]["agents"]
     moved = [math.dist(rows[k]["uavs"]["uav-1"][:2], rows[k + 1]["uavs"]["uav-1"][:2]) for k in (28, 37)]
     assert all(d > 1.0 for d in moved)  # it flies before and after the freeze
+    step_m = sc.uavs[0].speed_mps * sc.mission.dt_s
+    held = math.dist(rows[29]["uavs"]["uav-1"][:2], rows[37]["uavs"]["uav-1"][:2])
+    assert held <= step_m * 1.01  # steps 30-36 away: one step's flight (29 to 30), not eight
 
 
 def test_a_liar_tells_the_same_lie_every_time() -> None:

@@ -236,8 +236,8 @@ class PeerBook:
         b: int | None = None
         for origin, n_peers in zip(origins, theirs):
             n = min(store.wm.get(origin, -1), n_peers)
-            if n >= 0 and self._finished(origin, n, store, peers, step):
-                # all it sent is held by everyone; if it comes back (a restart), its records are of
+            if n >= 0 and self._silent(origin, step):
+                # what of it nobody got by now is lost; if it comes back (a restart), its records are of
                 # steps after now, and reach this UAV within gone_after steps: keep those foldable
                 b = step - self.gone_after if b is None else min(b, step - self.gone_after)
                 continue
@@ -247,13 +247,10 @@ class PeerBook:
             b = rec.step if b is None else min(b, rec.step)
         return b
 
-    def _finished(self, origin: str, n: int, store: RecordStore, peers: np.ndarray, step: int) -> bool:
-        """Whether ``origin`` has been silent for ``forget_after`` steps: it sent
-        its last record (what of it nobody got by now is lost)."""
+    def _silent(self, origin: str, step: int) -> bool:
+        """Whether ``origin`` (not this UAV) has been silent for ``forget_after`` steps."""
         o = self.index(origin)
-        if origin == self.id or (self.is_heard[o] and step - int(self.heard[o]) <= self.forget_after):
-            return False
-        return True  # silent this long: what it sent and nobody got is lost
+        return origin != self.id and not (self.is_heard[o] and step - int(self.heard[o]) <= self.forget_after)
 
     def forget(self, dropped: list[Key], store: RecordStore) -> None:
         """Compaction dropped these records from ``store``."""

@@ -3,7 +3,8 @@
 Lockstep (DESIGN.md section 2): the agent takes the world's observation of
 step k, waits until it holds the bundle of its last step (k - 1, unless it
 sat a fault out) of every peer that stepped then (the observation names
-them) and whose liveliness token is still there, hands the brain the bundles the radio delivers at k, and publishes
+them) and whose liveliness token is still there, hands the brain the
+bundles the radio delivers at k, and publishes
 its command (with its report) and then its radio bundle for k. While it
 waits for the observation of k, once every peer's bundle of k - 1 is in,
 it hands the brain what the radio delivers at k ahead (``_prepare``). Realtime:

@@ -124,10 +124,11 @@ class WorldProcess:
                 self.bad.drop("cmd", "duplicate", f"{uid} step {k}")
             else:
                 self.cmds[uid] = msg
-                if msg.report.seq is not None:
-                    self.next_seq[uid] = max(self.next_seq.get(uid, 0), msg.report.seq + 1)
-                if self.confirmed is not None and msg.report.seq is not None:
-                    self.confirmed.commanded(uid, k, msg.report.seq)
+                seq = msg.report.seq
+                if seq is not None:
+                    self.next_seq[uid] = max(self.next_seq.get(uid, 0), seq + 1)
+                    if self.confirmed is not None:
+                        self.confirmed.commanded(uid, k, seq)
         for s in self.final_sub.drain():
             msg = self.bad.decode("final", s, claimed=lambda m: m.uav)
             if msg is not None and self.bad.sane("final", checks.check_final, msg, self.facts, self.side.step):
