@@ -12,6 +12,8 @@
     swarm animate RUN_DIR [--out mission.mp4|.gif]  the recording as an animation
     swarm router [--listen ENDPOINT] [--connect ENDPOINT ...] [--zenoh-config FILE]
     swarm deploy certs|acl DIR --uavs ID,...   the lab kit: credentials, router config (deploy/README.md)
+    swarm run ... --live [PORT] [--pace X]   the same, watched live in Foxglove (ws://127.0.0.1:8765)
+    swarm view SCENARIO --connect ENDPOINT --run-id ID [--port P]   a running swarm's live view
     swarm world SCENARIO (--connect ENDPOINT | --listen ENDPOINT) [--run-id ID] [--out DIR]
     swarm agent --id UAV SCENARIO --connect ENDPOINT [--run-id ID]
 
@@ -42,6 +44,8 @@ from swarm.config.schema import ScenarioError
 from swarm.config.types import Scenario
 from swarm.config.vocab import LAYOUTS, RUNNERS, TIME_MODES
 from swarm.drivers import console
+from swarm.drivers.live import DEFAULT_PACE, LiveSpec
+from swarm.outputs.live import DEFAULT_HOST, DEFAULT_PORT
 from swarm.sweep.spec import SweepError
 
 log = logging.getLogger("swarm")
@@ -127,6 +131,13 @@ def _parser() -> argparse.ArgumentParser:
                      help="zenoh runner: host K agents in each process (1: each UAV its own process, as on a real UAV)")
     run.add_argument("--out", help="run folder (default: runs/<time>-<name>-s<seed>)")
     _add_record_arg(run)
+    run.add_argument("--live", nargs="?", type=_port, const=DEFAULT_PORT, metavar="PORT",
+                     help=f"serve a live view on Foxglove's WebSocket protocol while the swarm runs "
+                          f"(PORT default: {DEFAULT_PORT}; in Foxglove: Open connection, ws://HOST:PORT)")
+    run.add_argument("--live-host", default=DEFAULT_HOST, help="the address the live view listens on")
+    run.add_argument("--pace", type=_pace, metavar="X",
+                     help=f"lockstep: at most X times real time (0: as fast as it goes; default: "
+                          f"{DEFAULT_PACE:g} with --live, 0 without)")
     sweep = sub.add_parser("sweep", help="run a parameter sweep and write its tables and plots")
     sweep.add_argument("sweep", help="the sweep file (TOML)")
     sweep.add_argument("--out", help="the sweep's folder (default: sweeps/<name>)")
@@ -164,8 +175,28 @@ def _parser() -> argparse.ArgumentParser:
     _add_zenoh_args(agent)
     agent.add_argument("--id", required=True, action="append",
                        help="the UAV's id in the scenario; given again, each more UAV hosted in this process")
+    view = sub.add_parser("view", help="serve a running swarm's live view (Foxglove WebSocket)")
+    _add_scenario_args(view, required=True)
+    _add_zenoh_args(view)
+    view.add_argument("--host", default=DEFAULT_HOST, help="the address to listen on")
+    view.add_argument("--port", type=_port, default=DEFAULT_PORT, help="the WebSocket port")
+    world.add_argument("--pace", type=_pace, help=argparse.SUPPRESS)
     _add_recording_verbs(sub)
     return p
+
+
+def _port(text: str) -> int:
+    n = int(text)
+    if not 0 <= n <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port 0-65535, got {text}")
+    return n
+
+
+def _pace(text: str) -> float:
+    x = float(text)
+    if not x >= 0 or x == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite pace >= 0 (times real time), got {text}")
+    return x
 
 
 def _add_record_arg(p: argparse.ArgumentParser) -> None:
@@ -226,11 +257,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     sc = _load(args)
     out = Path(args.out) if args.out else default_run_dir(sc)
     how = (args.runner, args.mode, args.zenoh_config, args.agents_per_process, args.secure)
-    refused = refusal(sc, out, *how)
+    paced = args.live is not None and args.mode == "lockstep"  # a live view of a lockstep run: at real time
+    pace = args.pace if args.pace is not None else (DEFAULT_PACE if paced else 0.0)
+    live = LiveSpec(args.live, args.live_host) if args.live is not None else None
+    refused = refusal(sc, out, *how, live=live, pace=pace)
     if refused is not None:
         print(f"swarm: {refused}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    summary = run_mission(sc, out, *how, record=args.record)
+    summary = run_mission(sc, out, *how, record=args.record, live=live, pace=pace)
     if summary is None:
         return EXIT_FAILED
     print(result_paragraph(summary))
@@ -364,6 +398,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     console.configure(getattr(args, "log_level", None))
     handlers = {"run": cmd_run, "sweep": cmd_sweep, "plot": cmd_plot, "scenario": cmd_scenario,
                 "bench": cmd_bench, "router": cmd_router, "deploy": cmd_deploy, "world": cmd_child, "agent": cmd_child,
+                "view": cmd_child,
                 "replay": cmd_replay, "animate": cmd_animate}
     try:
         return handlers[args.command](args)

@@ -16,7 +16,7 @@ ALLOWED: dict[str, set[str]] = {
     "agents": {"agents", "swarm.protocol", "swarm.config", "swarm.core"},
     "swarm.world": {"swarm.world", "agents", "swarm.protocol", "swarm.config", "swarm.core"},
     "swarm.bus": {"swarm.bus"},
-    "swarm.outputs": {"swarm.outputs", "swarm.config", "swarm.core"},
+    "swarm.outputs": {"swarm.outputs", "swarm.protocol", "swarm.config", "swarm.core"},  # a step's Frame: protocol
     "swarm.deploy": {"swarm.deploy", "swarm.protocol", "swarm.config", "swarm.core"},
 }
 BELOW_THE_DRIVERS = set(ALLOWED) | {"swarm.drivers"}

@@ -18,7 +18,7 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping, Protocol
+from typing import Any, Callable, Mapping, Protocol, Sequence
 
 import numpy as np
 
@@ -28,6 +28,7 @@ from netem.model import LinkCounters
 from netem.profiles import netem_config
 from swarm.config.types import Scenario
 from swarm.core.camera import footprint_polygon
+from swarm.drivers.live import Pacer
 from swarm.drivers.radio import NetemRadio
 from swarm.drivers.recording import open_recording
 from swarm.outputs.recording import RecordLevel
@@ -35,7 +36,7 @@ from swarm.protocol import wire
 from swarm.protocol.messages import AgentReport, report_of
 from swarm.protocol.records import Command, RadioBundle
 from swarm.world.model import World
-from swarm.world.recorder import Recorder
+from swarm.world.recorder import Recorder, StepSink
 from swarm.world.side import WorldSide
 
 log = logging.getLogger(__name__)
@@ -87,13 +88,17 @@ def run_inproc(
     timeline: bool = True,
     record: RecordLevel = "none",
     record_dir: Path | None = None,
+    sinks: Sequence[StepSink] = (),
+    pace: float | None = None,
 ) -> RunResult:
     """Run the whole mission in this process; deterministic for a scenario.
     ``on_step`` sees the recorder and ``watch`` the brains after each step.
     ``timeline=False`` keeps no per-step rows and takes no per-step map
     digests: the same summary, for less work (a sweep keeps only that).
     ``record`` (not ``none``) writes ``record_dir/mission.mcap``
-    (:mod:`swarm.drivers.recording`)."""
+    (:mod:`swarm.drivers.recording`); ``sinks`` see each step too (a live
+    view, :mod:`swarm.drivers.live`); ``pace``: at most this many times
+    real time (None: as fast as it goes)."""
     started = time.perf_counter()
     model = BeliefModel.from_scenario(scenario)
     side = WorldSide(scenario, "inproc", model, timeline)
@@ -102,10 +107,13 @@ def run_inproc(
     if record != "none" and record_dir is None:
         raise ValueError(f"record={record!r} needs a record_dir")
     sink = open_recording(scenario, record_dir, record, side.recorder) if record_dir is not None else None
+    side.recorder.sinks.extend(sinks)
+    pacer = Pacer(scenario.mission.dt_s, pace)
     interrupted = False
     try:
         while not side.done():
             k = side.step
+            time.sleep(pacer.delay_s(k, time.perf_counter()))
             _faults(side, brains, radio, model)
             _one_step(k, side, brains, radio)
             if on_step is not None:

@@ -21,17 +21,19 @@ from typing import Any, Coroutine
 
 from swarm.config.types import Scenario
 from swarm.config.vocab import Runner, TimeMode
+from swarm.drivers.live import LiveSpec
 from swarm.outputs.recording import RecordLevel
 
 log = logging.getLogger(__name__)
 
 
 def refusal(sc: Scenario, out: Path, runner: Runner, mode: TimeMode, zenoh_config: str | None = None,
-            agents_per_process: int = 1, secure: bool = False) -> str | None:
+            agents_per_process: int = 1, secure: bool = False, live: LiveSpec | None = None,
+            pace: float | None = None) -> str | None:
     """Why this run cannot start (None if it can); a grid that the machine or
     the wire cannot take raises ScenarioError."""
     from swarm.config.faults import FaultPlan
-    from swarm.drivers.preflight import InputError, check_run, check_zenoh_config
+    from swarm.drivers.preflight import InputError, check_live, check_run, check_zenoh_config
 
     try:
         if runner == "inproc" and mode != "lockstep":
@@ -46,18 +48,35 @@ def refusal(sc: Scenario, out: Path, runner: Runner, mode: TimeMode, zenoh_confi
         if runner == "zenoh" and agents_per_process != 1 and FaultPlan(sc).process_faults():
             raise InputError("--agents-per-process", "the scenario's [[faults]] crash, restart or freeze one "
                              "UAV's process: each UAV needs its own (leave it at 1)")
+        if pace and mode != "lockstep":
+            raise InputError("--pace", "paces the lockstep; realtime runs at the wall clock's pace")
+        if live is not None:
+            check_live(live, secure)
         check_run(sc, runner, out)
     except InputError as e:
         return str(e)
     return None
 
 
-def run_inproc_folder(sc: Scenario, out: Path, record: RecordLevel = "none") -> dict[str, Any]:
-    """The mission in this process, its run folder written (with ``record``: its recording); its summary."""
+def run_inproc_folder(sc: Scenario, out: Path, record: RecordLevel = "none", live: LiveSpec | None = None,
+                      pace: float | None = None) -> dict[str, Any]:
+    """The mission in this process, its run folder written (with ``record``:
+    its recording; ``live``: shown on a live view while it runs; ``pace``:
+    at most this many times real time); its summary."""
     from swarm.drivers.lockstep import run_inproc
     from swarm.outputs.run_folder import write_run
 
-    result = run_inproc(sc, record=record, record_dir=out)
+    if live is None:
+        result = run_inproc(sc, record=record, record_dir=out, pace=pace)
+    else:
+        from swarm.drivers.live import LiveSink
+        from swarm.outputs.live import LiveServer
+
+        server = LiveServer(sc, live.host, live.port)
+        try:
+            result = run_inproc(sc, record=record, record_dir=out, sinks=[LiveSink(sc, server.frame)], pace=pace)
+        finally:
+            server.close()
     summary = result.summary()
     maps, footprints = result.final_maps_and_footprints()
     rec = result.recorder
@@ -66,15 +85,17 @@ def run_inproc_folder(sc: Scenario, out: Path, record: RecordLevel = "none") -> 
 
 
 def run_mission(sc: Scenario, out: Path, runner: Runner, mode: TimeMode = "lockstep", zenoh_config: str | None = None,
-                agents_per_process: int = 1, secure: bool = False, record: RecordLevel = "none") -> dict[str, Any] | None:
-    """Run the mission and write ``out`` (``record``: the recording, ``mission.mcap``);
+                agents_per_process: int = 1, secure: bool = False, record: RecordLevel = "none",
+                live: LiveSpec | None = None, pace: float | None = None) -> dict[str, Any] | None:
+    """Run the mission and write ``out`` (``record``: the recording, ``mission.mcap``;
+    ``live``: a live view and ``pace`` the lockstep's, :mod:`swarm.drivers.live`);
     its summary, or None if a process of the swarm failed (its log names why)."""
     if runner == "inproc":
-        return run_inproc_folder(sc, out, record)
+        return run_inproc_folder(sc, out, record, live, pace)
     from swarm.drivers.runtime.run import run_zenoh
 
     summary: dict[str, Any] | None = run_coroutine(
-        run_zenoh(sc, out, mode, zenoh_config, agents_per_process, secure, record))
+        run_zenoh(sc, out, mode, zenoh_config, agents_per_process, secure, record, live, pace))
     return summary
 
 

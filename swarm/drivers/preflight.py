@@ -22,7 +22,8 @@ after minutes:
   crosses a wire: the same grid runs there if memory allows;
 - the output folder: created (with its parents) and proved writable with a
   probe file, removed again (:func:`ensure_writable`); over Zenoh, the
-  ``--zenoh-config`` file, loaded as every process of the run will.
+  ``--zenoh-config`` file, loaded as every process of the run will;
+- the live view's port (``--live``), free on its address.
 
 Grid problems raise :class:`~swarm.config.schema.ScenarioError` at
 ``mission.cell_m`` (the CLI reports it as every scenario error); a folder
@@ -33,7 +34,9 @@ from __future__ import annotations
 
 import logging
 import os
+import socket
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from swarm.config.schema import ScenarioError
 from swarm.config.types import Scenario
@@ -41,6 +44,9 @@ from swarm.config.vocab import Runner
 from swarm.core.grid import Grid
 from swarm.core.probmap import MAP_DTYPE
 from swarm.protocol.wire import MAX_CELLS
+
+if TYPE_CHECKING:
+    from swarm.drivers.live import LiveSpec
 
 log = logging.getLogger(__name__)
 MAPS_PER_UAV = 4  # the measured floor (see above)
@@ -191,6 +197,23 @@ def check_zenoh_config(path: str) -> None:
         make_config(config_file=path)
     except SessionError as exc:  # zenoh's one error type: a missing file, or not a config
         raise InputError(f"--zenoh-config {path}", str(exc).split(" at /")[0][:ERROR_CHARS]) from None
+
+
+def check_live(live: LiveSpec, secure: bool) -> None:
+    """Raise InputError if the live view cannot serve where it is asked to
+    (the port taken, an address not this machine's), or on a secured bus
+    (the viewer would need credentials of its own, which the kit does not make)."""
+    if secure:
+        raise InputError("--live", "the secured bus has no credentials for a viewer: run without --secure")
+    if live.port == 0:
+        return  # any free port: nothing to check
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the server binds: a port in TIME_WAIT is free
+        try:
+            s.bind((live.host, live.port))
+        except OSError as exc:
+            raise InputError(f"--live {live.port}", f"cannot listen on {live.host}:{live.port}: "
+                             f"{exc.strerror or exc}") from None
 
 
 def check_run(sc: Scenario, runner: Runner, out: Path) -> None:

@@ -1,9 +1,10 @@
 """The run's recording fed from the recorder: truth and reports to frames.
 
 Both drivers hang a :class:`RecordingSink` on the recorder
-(``Recorder.sink``), which hands it each step's truth and reports once
-measured; the sink makes a :class:`~swarm.outputs.recording.Frame` of them
-(the cameras' footprints, the step's events) and the writer
+(``Recorder.sinks``), which hands it each step's truth and reports once
+measured; its :class:`FrameMaker` makes a :class:`~swarm.protocol.frame.Frame`
+of them (the cameras' footprints, the step's events: the live view's
+frames too, :mod:`swarm.drivers.live`) and the writer
 (:mod:`swarm.outputs.mcap_writer`) writes it. The same calls in the same
 order in either runner: the same file.
 
@@ -32,52 +33,42 @@ from typing import Any
 from swarm.config.types import Scenario
 from swarm.core.camera import CameraPose, footprint_polygon
 from swarm.outputs.mcap_writer import McapWriter
-from swarm.outputs.recording import RECORDING, Frame, RecordLevel
+from swarm.outputs.recording import RECORDING, RecordLevel
+from swarm.protocol.frame import Frame
 from swarm.protocol.messages import AgentReport
 from swarm.world.recorder import Recorder
 from swarm.world.truth import Truth
 
 
-class RecordingSink:
-    """Turns each step's truth and reports into a frame of the recording."""
+class FrameMaker:
+    """Each step's truth and reports as a :class:`Frame`: what the recording
+    and the live view show (the events need every step, shown or not)."""
 
-    def __init__(self, sc: Scenario, path: Path, level: RecordLevel) -> None:
-        self.writer = McapWriter(path, sc, level)
-        self.with_maps = level == "full"
+    def __init__(self, sc: Scenario, with_maps: bool) -> None:
+        self.with_maps = with_maps
         self.dt_s = sc.mission.dt_s
         self.footprints = Footprints(sc)
         self.modes: dict[str, str] = {}
         self.seeing: dict[str, tuple[str, ...]] = {}
         self.found: set[str] = set()
-        self.closed = False
-        self.pending: list[tuple[Truth, Mapping[str, AgentReport]]] = []
-        self.pending_bytes = 0
+        self.radio_totals: dict[str, int] = {}
 
-    def __call__(self, truth: Truth, reports: Mapping[str, AgentReport]) -> None:
-        """Keep the step; every ``BATCH_STEPS`` steps (or ``BATCH_BYTES`` of maps held) write the batch."""
-        self.pending.append((truth, reports))
-        self.pending_bytes += sum(r.q.nbytes for r in reports.values() if r.q is not None)
-        if len(self.pending) >= BATCH_STEPS or self.pending_bytes >= BATCH_BYTES:
-            self.flush()
-
-    def flush(self) -> None:
-        """Write the steps held."""
-        for truth, reports in self.pending:
-            self._write(truth, reports)
-        self.pending, self.pending_bytes = [], 0
-
-    def _write(self, truth: Truth, reports: Mapping[str, AgentReport]) -> None:
+    def frame(self, truth: Truth, reports: Mapping[str, AgentReport]) -> Frame:
         t_s = truth.step * self.dt_s
         ordered = sorted(reports.items())  # the Zenoh world hears them in any order
         maps = {u: r.q for u, r in ordered if r.q is not None} if self.with_maps else {}
-        self.writer.frame(Frame(
+        return Frame(
             step=truth.step, t_s=t_s, uavs=dict(sorted(truth.uavs.items())), footprints=self.footprints.of(truth),
             gimbals=truth.gimbals, target_xy=truth.target_xy, tracks={u: r.tracks for u, r in ordered},
             modes={u: r.mode for u, r in ordered}, detected=truth.detected,
-            radio_bytes={u: r.radio_bytes for u, r in ordered}, events=self._events(truth, ordered, t_s), maps=maps,
-        ))
+            radio_bytes={u: r.radio_bytes for u, r in ordered}, events=self.events(truth, ordered, t_s), maps=maps,
+            radio_bytes_total=dict(self.radio_totals),
+        )
 
-    def _events(self, truth: Truth, ordered: list[tuple[str, AgentReport]], t_s: float) -> tuple[str, ...]:
+    def events(self, truth: Truth, ordered: list[tuple[str, AgentReport]], t_s: float) -> tuple[str, ...]:
+        """The step's events; the state they are told from and the radio's totals, kept."""
+        for uid, rep in ordered:
+            self.radio_totals[uid] = self.radio_totals.get(uid, 0) + rep.radio_bytes
         out = []
         for uid, rep in ordered:
             mode, before = rep.mode, self.modes.get(uid)
@@ -94,6 +85,30 @@ class RecordingSink:
                     out.append(f"{uid} detects {tid} at {t_s:.1f} s")
             self.seeing[uid] = now
         return tuple(out)
+
+
+class RecordingSink:
+    """Turns each step's truth and reports into a frame of the recording."""
+
+    def __init__(self, sc: Scenario, path: Path, level: RecordLevel) -> None:
+        self.writer = McapWriter(path, sc, level)
+        self.maker = FrameMaker(sc, with_maps=level == "full")
+        self.closed = False
+        self.pending: list[tuple[Truth, Mapping[str, AgentReport]]] = []
+        self.pending_bytes = 0
+
+    def __call__(self, truth: Truth, reports: Mapping[str, AgentReport]) -> None:
+        """Keep the step; every ``BATCH_STEPS`` steps (or ``BATCH_BYTES`` of maps held) write the batch."""
+        self.pending.append((truth, reports))
+        self.pending_bytes += sum(r.q.nbytes for r in reports.values() if r.q is not None)
+        if len(self.pending) >= BATCH_STEPS or self.pending_bytes >= BATCH_BYTES:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the steps held."""
+        for truth, reports in self.pending:
+            self.writer.frame(self.maker.frame(truth, reports))
+        self.pending, self.pending_bytes = [], 0
 
     def close(self, links: Mapping[str, Any] | None) -> None:
         """Finish the file (again: nothing), with the run's per-link counters if given."""
@@ -143,5 +158,5 @@ def open_recording(sc: Scenario, out: Path, level: RecordLevel, recorder: Record
         return None
     out.mkdir(parents=True, exist_ok=True)
     sink = RecordingSink(sc, out / RECORDING, level)
-    recorder.sink = sink
+    recorder.sinks.append(sink)
     return sink

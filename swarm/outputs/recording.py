@@ -2,8 +2,9 @@
 
 One place for the recording's names, shared by the writer
 (:mod:`swarm.outputs.mcap_writer`) and the reader (:mod:`swarm.outputs.replay`).
-The drivers hand the writer one :class:`Frame` per step, built from the
-world's truth and the agents' reports (``swarm.drivers.recording``). Every
+The drivers hand the writer one :class:`~swarm.protocol.frame.Frame` per
+step, built from the world's truth and the agents' reports
+(``swarm.drivers.recording``). Every
 message is stamped with mission time (step * dt_s, in nanoseconds), and the
 file has no wall-clock field, so a scenario gives the same bytes in either
 runner in lockstep.
@@ -50,10 +51,7 @@ Levels (``--record``): ``none``, no file; ``light``, all but the maps;
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Literal, get_args
-
-import numpy as np
 
 RecordLevel = Literal["none", "light", "full"]
 RECORD_LEVELS: tuple[RecordLevel, ...] = get_args(RecordLevel)
@@ -86,21 +84,3 @@ def exact_topic(uav: str) -> str:
 def nanoseconds(t_s: float) -> int:
     """Mission time in integer nanoseconds (a message's log time)."""
     return int(round(t_s * 1e9))
-
-
-@dataclass(frozen=True, eq=False)
-class Frame:
-    """One step of a run as the recording needs it (ids in plain order)."""
-
-    step: int
-    t_s: float
-    uavs: dict[str, tuple[float, float, float]]  # id -> (x_m, y_m, heading_rad)
-    footprints: dict[str, list[tuple[float, float]]]  # id -> the camera's ground polygon, (x_m, y_m) vertices
-    gimbals: dict[str, tuple[float, float]]  # id -> (pan_rad, tilt_rad)
-    target_xy: np.ndarray  # (T, 2) the true targets
-    tracks: dict[str, tuple[tuple[str, float, float, float], ...]]  # id -> confirmed (id, x_m, y_m, sigma_m)
-    modes: dict[str, str]
-    detected: dict[str, tuple[str, ...]]  # id -> the targets it detected at this step
-    radio_bytes: dict[str, int]  # id -> bytes of the bundle it sent at this step
-    events: tuple[str, ...] = ()
-    maps: dict[str, np.ndarray] = field(default_factory=dict)  # id -> q, on metric steps

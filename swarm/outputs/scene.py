@@ -45,7 +45,8 @@ from foxglove.messages import (
 
 from swarm.config.ids import natural_sorted
 from swarm.config.types import Scenario
-from swarm.outputs.recording import FRAME_ID, Frame
+from swarm.outputs.recording import FRAME_ID
+from swarm.protocol.frame import Frame
 
 TRAIL_EVERY_STEPS = 5
 TRAIL_POINTS = 120  # of the last 600 steps (3 min of the default mission)

@@ -68,6 +68,11 @@ def _inside(facts: RunFacts, xy: np.ndarray, what: str) -> None:
         raise WireError("outside", f"{what} outside the {facts.size_m[0]:g} x {facts.size_m[1]:g} m map")
 
 
+def check_points(facts: RunFacts, xy: np.ndarray, what: str) -> None:
+    """Every row of ``xy`` (metres) inside the map, give or take ``MARGIN_M``."""
+    _inside(facts, xy, what)
+
+
 def _pose(facts: RunFacts, pose: Pose, what: str) -> None:
     if not _within(facts, pose.x_m, pose.y_m):
         raise WireError("outside", f"{what} outside the {facts.size_m[0]:g} x {facts.size_m[1]:g} m map")

@@ -5,7 +5,9 @@ All keys are scoped by the run id, so two swarms on one router never mix:
 ``swarm/<run>/cmd/<uav>`` (UAV -> world), ``swarm/<run>/radio/<uav>``
 (UAV -> UAVs, the emulated radio), ``swarm/<run>/ctl`` (launcher and world
 -> everyone), ``swarm/<run>/progress`` (world -> launcher),
-``swarm/<run>/final/<uav>`` (UAV -> world at the end), and liveliness
+``swarm/<run>/final/<uav>`` (UAV -> world at the end), ``swarm/<run>/view``
+(world -> live viewers, while a viewer's liveliness token
+``swarm/<run>/viewer/<name>`` is there), and liveliness
 tokens ``swarm/<run>/alive/<name>`` and ``swarm/<run>/scenario/<name>/<digest>``
 (the scenario each process runs: a process on another host with another
 scenario file is refused).
@@ -52,6 +54,15 @@ def ctl(run: str) -> str:
 
 def progress(run: str) -> str:
     return f"{ROOT}/{_check(run)}/progress"
+
+
+def view(run: str) -> str:
+    return f"{ROOT}/{_check(run)}/view"
+
+
+def viewer(run: str, name: str) -> str:
+    """A live viewer's liveliness token (apart from the run's members: a viewer is not one)."""
+    return f"{ROOT}/{_check(run)}/viewer/{_check(name)}"
 
 
 def alive(run: str, name: str) -> str:

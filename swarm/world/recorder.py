@@ -5,9 +5,10 @@ world's truth and each agent's :class:`AgentReport`. The recorder keeps the
 per-step timeline, notices when targets are first detected and when the
 search is done (PAPER.md section 9), computes the summary's metrics, and
 keeps the snapshots of the run's events (:mod:`swarm.world.snapshots`).
-A ``sink`` (the run's recording, ``swarm.drivers.recording``) sees each
-step's truth and reports after the recorder has measured them: both drivers
-feed it through here, so both write the same recording.
+Its ``sinks`` (the run's recording and live view, ``swarm.drivers.recording``
+and ``swarm.drivers.live``) see each step's truth and reports after the
+recorder has measured them: both drivers feed them through here, so both
+write the same recording and show the same view.
 Ids are listed in natural order (uav-2 before uav-10) in the summary only:
 every sum over the UAVs keeps plain id order, and so every bit.
 """
@@ -56,7 +57,7 @@ class Recorder:
     _disagreement: list[float] = field(default_factory=list)
     _oracle_error: list[float] = field(default_factory=list)
     last_reports: dict[str, AgentReport] = field(default_factory=dict)
-    sink: StepSink | None = None  # sees each step's truth and reports once measured (a recording)
+    sinks: list[StepSink] = field(default_factory=list)  # see each step's truth and reports once measured
     strip: SnapshotStrip = field(init=False)  # the snapshots at the run's events (with a timeline only)
     _target_ids: list[str] = field(init=False)
 
@@ -116,8 +117,8 @@ class Recorder:
                 row["metrics"] = metrics
             self.rows.append(row)
         self.strip.see(truth, reports)
-        if self.sink is not None:
-            self.sink(truth, reports)
+        for sink in self.sinks:  # the recording, the live view
+            sink(truth, reports)
 
     def _map_metrics(self, maps: dict[str, np.ndarray], oracle_q: np.ndarray) -> dict[str, float]:
         qs = list(maps.values())

@@ -37,6 +37,7 @@ from swarm.config.ids import natural_sorted
 from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
 from swarm.drivers.console import configured_level, level_flags
+from swarm.drivers.live import LiveSpec
 from swarm.drivers.runtime.busplan import plan_bus
 from swarm.drivers.runtime.common import CONNECT_TIMEOUT_MS, BadInput
 from swarm.drivers.runtime.forkserver_client import ForkServer
@@ -291,13 +292,18 @@ async def open_swarm(
     agents_per_process: int = 1,
     secure: bool = False,
     record: RecordLevel = "none",
+    view: LiveSpec | None = None,
+    pace: float | None = None,
 ) -> AsyncIterator[LiveSwarm]:
     """Start a swarm; the world process is the run's Zenoh router (one hop
     fewer on the lockstep's critical path than a separate router), the agents
     and the launcher connect to it as clients, ``agents_per_process`` agents
     in each agent process (:func:`agent_hosts`); ``zenoh_config`` and
     ``secure`` as in :mod:`~swarm.drivers.runtime.busplan`; ``record``:
-    the world's recording (``swarm.drivers.recording``)."""
+    the world's recording (``swarm.drivers.recording``); ``view``: a viewer
+    process (``swarm view``) serving the live view; ``pace``: the lockstep's.
+    The viewer is no member of the swarm: whatever becomes of it, the run
+    goes on, and it is ended with the run."""
     t0 = time.time()
     out.mkdir(parents=True, exist_ok=True)  # noqa: ASYNC240 (once, before anything runs)
     scenario_path = out / "scenario.toml"
@@ -308,12 +314,18 @@ async def open_swarm(
     procs: dict[str, Proc] = {}
     live: LiveSwarm | None = None
     server: ForkServer | None = None
+    viewer: Proc | None = None
     try:
         level = configured_level()  # this process's -v / -q, passed on to every child
         base = _child_args("world", scenario_path, run_id, mode, plan.config("world"), level)
         world_args = ["--listen", plan.listen, "--out", str(out), "--t0", repr(t0), "--launcher-pid", str(os.getpid()),
                       "--record", record]
+        if pace:
+            world_args += ["--pace", repr(pace)]
         procs["world"] = await spawn(out, "world", base + world_args)
+        if view is not None:
+            viewer = await spawn(out, "viewer", _child_args("view", scenario_path, run_id, mode, None, level)
+                                 + ["--connect", plan.connect, "--host", view.host, "--port", str(view.port)])
         if os.environ.get(FORKSERVER_ENV, "1") != "0":
             log_path(out, "forkserver").parent.mkdir(parents=True, exist_ok=True)  # noqa: ASYNC240 (once)
             server = await ForkServer.start(str(log_path(out, "forkserver")))
@@ -345,5 +357,7 @@ async def open_swarm(
             await live.bus.aclose()
         else:
             await reap(procs, 0.0)
+        if viewer is not None:
+            await reap({"viewer": viewer}, STOP_GRACE_S)  # it ends when the world's token goes
         if server is not None:
             await server.close()

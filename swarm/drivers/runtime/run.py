@@ -16,6 +16,7 @@ from swarm.bus.zenoh_bus import SessionError, ZenohBus, listen_endpoints, make_c
 from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
 from swarm.drivers.console import StatusLine
+from swarm.drivers.live import LiveSpec
 from swarm.drivers.runtime.common import CONNECT_TIMEOUT_MS, install_stop_signals
 from swarm.drivers.runtime.launcher import ProcessFailed, open_swarm
 from swarm.outputs.recording import RecordLevel
@@ -50,27 +51,28 @@ class ProgressLine:
 
 async def run_zenoh(
     sc: Scenario, out: Path, mode: TimeMode, zenoh_config: str | None, agents_per_process: int = 1, secure: bool = False,
-    record: RecordLevel = "none",
+    record: RecordLevel = "none", live: LiveSpec | None = None, pace: float | None = None,
 ) -> dict[str, Any] | None:
     """Run a swarm of processes; the summary, or None if a process failed
-    (``record``: the world's recording, ``mission.mcap``)."""
+    (``record``: the world's recording, ``mission.mcap``; ``live``: a viewer
+    process serving the live view, and ``pace`` the lockstep's: :mod:`swarm.drivers.live`)."""
     stop = asyncio.Event()
     install_stop_signals(stop)
     line = ProgressLine(sc.mission.steps)
     try:
-        async with open_swarm(sc, out, mode, zenoh_config, agents_per_process, secure, record) as live:
-            finished = asyncio.create_task(live.wait_finished(float("inf"), line))
+        async with open_swarm(sc, out, mode, zenoh_config, agents_per_process, secure, record, live, pace) as swarm:
+            finished = asyncio.create_task(swarm.wait_finished(float("inf"), line))
             stopped = asyncio.create_task(stop.wait())
             await asyncio.wait({finished, stopped}, return_when=asyncio.FIRST_COMPLETED)
             line.close()
             if not finished.done():
                 log.warning("interrupted: stopping the swarm")
                 finished.cancel()
-                await live.stop("interrupted")
+                await swarm.stop("interrupted")
             else:
                 stopped.cancel()
                 finished.result()
-            return live.summary()
+            return swarm.summary()
     except ProcessFailed as e:
         line.close()
         log.error("%s", e)
@@ -123,7 +125,11 @@ async def _serve_child(kind: str, args: argparse.Namespace, sc: Scenario) -> int
         if kind == "world":
             out = Path(args.out) if args.out else default_run_dir(sc)
             return await run_world(sc, args.run_id, bus, args.mode, out, args.t0, args.watch_launcher, args.launcher_pid,
-                                   args.record)
+                                   args.record, args.pace)
+        if kind == "view":
+            from swarm.drivers.runtime.viewer_proc import run_viewer
+
+            return await run_viewer(sc, args.run_id, bus, args.host, args.port, args.watch_launcher)
         return await run_agents(sc, args.id, args.run_id, bus, args.mode, args.watch_launcher)
     finally:
         await bus.aclose()

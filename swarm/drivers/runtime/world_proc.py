@@ -8,7 +8,10 @@ advance. Realtime: tick every ``dt_s`` of wall time and use the newest
 command of each UAV, waiting for nobody. At the end it tells everyone to
 stop, collects the agents' final maps and counters, and writes the run
 folder; with ``record`` (not ``none``), the recording ``mission.mcap``,
-fed from the recorder as the in-process driver feeds it.
+fed from the recorder as the in-process driver feeds it. While a live
+viewer's token is there it publishes each step's frame on the run's
+``view`` key (:mod:`swarm.drivers.live`); ``--pace`` holds the lockstep to
+a multiple of real time.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from swarm.config.ids import natural_sorted
 from swarm.config.types import Scenario
 from swarm.config.vocab import TimeMode
 from swarm.core.camera import footprint_polygon
+from swarm.drivers.live import LiveSink, Pacer
 from swarm.drivers.radio import counters_from_wire
 from swarm.drivers.recording import RecordingSink, open_recording
 from swarm.drivers.runtime.common import (
@@ -50,7 +54,8 @@ from swarm.drivers.runtime.common import (
 from swarm.drivers.runtime.confirmed import Confirmed
 from swarm.outputs.recording import RecordLevel
 from swarm.outputs.run_folder import write_run
-from swarm.protocol import checks, keys, wire
+from swarm.protocol import checks, keys, view, wire
+from swarm.protocol.frame import Frame
 from swarm.protocol.messages import CmdMessage, CtlMessage, FinalMessage, ObsMessage
 from swarm.world.side import Settled, WorldSide
 
@@ -66,7 +71,7 @@ STEPPED_KEPT = 1 << 16  # steps of "who stepped" kept: a UAV frozen longer than 
 class WorldProcess:
     def __init__(
         self, sc: Scenario, run_id: str, bus: Bus, mode: TimeMode, out: Path, t0_wall_s: float, watch_launcher: bool,
-        launcher_pid: int | None = None, record: RecordLevel = "none",
+        launcher_pid: int | None = None, record: RecordLevel = "none", pace: float | None = None,
     ) -> None:
         self.sc, self.run, self.bus, self.mode, self.out, self.record = sc, run_id, bus, mode, out, record
         self.t0_wall_s, self.watch_launcher, self.launcher_pid = t0_wall_s, watch_launcher, launcher_pid
@@ -89,6 +94,8 @@ class WorldProcess:
         self.final_sub = bus.subscribe(keys.all_of(run_id, "final"), 256, Overflow.DROP_NEWEST, n)
         self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
         self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))
+        self.viewers = Membership(bus.watch_alive(keys.all_of(run_id, "viewer")))  # the live view's (swarm.drivers.live)
+        self.pacer = Pacer(sc.mission.dt_s, pace)
         self.check = RunCheck(bus, run_id, ["world"], scn.digest(sc), "*", n)
         self.facts = checks.RunFacts.of(sc)  # what a message must make sense of
         self.confirmed = Confirmed(self.side.model) if mode == "realtime" else None  # the agents' maps checked at the end
@@ -102,6 +109,7 @@ class WorldProcess:
     # --- inbound -------------------------------------------------------------
     def _pump(self, step: int) -> None:
         self.members.update()
+        self.viewers.update()
         if self._launcher_gone() and not self.stop.is_set():
             log.warning("the launcher is gone: stopping")
             self.stop.set()
@@ -151,6 +159,7 @@ class WorldProcess:
                 raise RuntimeFailure("the launcher is gone before the first step: nothing to run")
             self.runtime["startup_s"] = time.time() - self.t0_wall_s if self.t0_wall_s else None
             self.recording = open_recording(self.sc, self.out, self.record, self.side.recorder)
+            self.side.recorder.sinks.append(LiveSink(self.sc, self._show, lambda: bool(self.viewers.alive)))
             if self.stop.is_set():
                 log.info("stopped before step 0, waiting for %s", sorted(self._expected() - self.members.alive))
             else:
@@ -196,6 +205,10 @@ class WorldProcess:
         self._pump(-1)
         self.check.check(set(self.uavs))
         return self._expected() <= self.members.alive or self.stop.is_set()
+
+    def _show(self, frame: Frame) -> None:
+        """A step's frame to the live viewers (swarm.drivers.live)."""
+        self.bus.put(keys.view(self.run), view.encode_frame(frame))
 
     def _publish_obs(self) -> dict[str, Any]:
         """Each UAV in the world at this step gets its observation, naming the
@@ -276,7 +289,7 @@ class WorldProcess:
         compute step k + 1 (the same operations as in process, in another
         order with respect to the agents only)."""
         t0 = time.perf_counter()
-        obs: dict[str, Any] | None = await self._begin_step() if not self.side.done() else None
+        obs: dict[str, Any] | None = await self._begin_paced() if not self.side.done() else None
         busy_s = time.perf_counter() - t0
         while obs is not None and not self.stop.is_set():
             k = self.side.step
@@ -293,13 +306,20 @@ class WorldProcess:
             for e in self.after_settle:
                 self._ask_launcher(e)
             self.after_settle = []
-            obs = await self._begin_step() if not self.side.done() and not self.stop.is_set() else None
+            obs = await self._begin_paced() if not self.side.done() and not self.stop.is_set() else None
             self.side.measure(settled)
             self._publish_progress()
             # where a lockstep step's wall time goes: the world's own work, and its wait for the commands
             busy_s += time.perf_counter() - t2
             self.runtime["world_wait_s"] = self.runtime.get("world_wait_s", 0.0) + (t2 - t1)
         self.runtime["world_busy_s"] = busy_s
+
+    async def _begin_paced(self) -> dict[str, Any]:
+        """:meth:`_begin_step`, no sooner than the pace allows (``--pace``; a live view's)."""
+        delay_s = self.pacer.delay_s(self.side.step, time.perf_counter())
+        if delay_s > 0:
+            await asyncio.sleep(delay_s)
+        return await self._begin_step()
 
     async def _await_cmds(self, k: int, obs: dict[str, Any]) -> None:
         def ready() -> bool:
@@ -452,12 +472,12 @@ def _latency(finals: dict[str, FinalMessage]) -> dict[str, float | None]:
 
 async def run_world(
     sc: Scenario, run_id: str, bus: Bus, mode: TimeMode, out: Path, t0_wall_s: float = 0.0, watch_launcher: bool = False,
-    launcher_pid: int | None = None, record: RecordLevel = "none",
+    launcher_pid: int | None = None, record: RecordLevel = "none", pace: float | None = None,
 ) -> int:
     if (taken := await run_id_taken(bus, run_id)) is not None:  # before this world declares any token
         log.error("world: refusing the run: %s", taken)
         return 2
-    world = WorldProcess(sc, run_id, bus, mode, out, t0_wall_s, watch_launcher, launcher_pid, record)
+    world = WorldProcess(sc, run_id, bus, mode, out, t0_wall_s, watch_launcher, launcher_pid, record, pace)
     install_stop_signals(world.stop, world.notify)
     try:
         await world.serve()
