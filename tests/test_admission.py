@@ -9,6 +9,8 @@ import asyncio
 import dataclasses
 import threading
 import time
+from pathlib import Path
+from typing import Any
 
 import helpers_runtime as h
 import numpy as np
@@ -168,3 +170,37 @@ def test_a_bundle_with_a_spoofed_name_is_not_a_slot() -> None:
     bundle = dataclasses.replace(h.radio_bundle("uav-1", 0), sender="uav-2")
     assert not gate(keys.radio(RUN, "uav-1"), wire.encode_radio(bundle, 1.0))
     assert gate(keys.radio(RUN, "uav-1"), wire.encode_radio(h.radio_bundle("uav-1", 0), 1.0))
+
+
+def test_a_flood_of_finals_leaves_every_agents_real_final_map(tmp_path: Path) -> None:
+    """The world's finals are gated too: 20,000 copies of uav-1's final, of a
+    step far ahead and of the run's own step, put before the real ones, do
+    not push uav-1's or uav-2's real final map out of the world's queue."""
+    from swarm.config import loader as scn
+    from swarm.drivers.runtime.world_proc import WorldProcess
+    from swarm.protocol.messages import FinalMessage
+
+    async def main() -> dict[str, Any]:
+        sc = scn.load(None)
+        bus = MemoryBus()
+        world = WorldProcess(sc, RUN, bus, "lockstep", tmp_path, 0.0, False)
+        q = np.full((76, 128), 0.5)
+
+        def final(uav: str, step: int, busy_s: float) -> bytes:
+            return wire.encode_final(FinalMessage(uav, step, q, {}, {"busy_s": busy_s}, {}, None))
+
+        fake_far, fake_now = final("uav-1", 999, 0.0), final("uav-1", 0, 0.0)
+        for i in range(20_000):
+            bus.put(keys.final(RUN, "uav-1"), fake_far if i % 2 else fake_now)
+        bus.put(keys.final(RUN, "uav-1"), final("uav-1", 1, 7.0))
+        bus.put(keys.final(RUN, "uav-2"), final("uav-2", 1, 8.0))
+        world._pump(0)
+        got = {u: f.stats["busy_s"] for u, f in world.finals.items()}
+        counts = dict(world.bad.counts)
+        world.check.close()
+        await bus.aclose()
+        return {"got": got, "counts": counts, "dropped": world.final_sub.dropped}
+
+    out = asyncio.run(main())
+    assert out["got"] == {"uav-1": 7.0, "uav-2": 8.0} and out["dropped"] == 0
+    assert out["counts"]["final/flood"] >= 20_000 - 2 * E

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -231,3 +232,44 @@ def test_the_lost_tail_of_a_dead_life_is_given_up() -> None:
     assert survivor.store_size()[0] < bound and restarted.store_size()[0] < bound
     clean = run_inproc(scn.load(None, ["mission.duration_s=400", "network.loss=0.3", "seed=3"])).brains["uav-1"].fusion
     assert isinstance(clean, Replay) and clean.stats["lost"] == 0  # nothing is given up where nobody sat out
+
+
+LEASE_S = 10.0  # Zenoh's default lease: a session silent this long is dropped by the router
+
+
+@pytest.mark.parametrize(("mode", "pace", "duration_s"), [("realtime", None, 30), ("lockstep", 10.0, 200)])
+async def test_a_uav_frozen_past_its_lease_is_declared_dead_and_rejoins(mode: str, pace: float | None, duration_s: int,
+                                                                       tmp_path: Path) -> None:
+    """SIGSTOP by hand, past the lease: the router drops the frozen process's
+    session (its token goes: the world declares it dead and goes on without
+    it), SIGCONT brings it back (Zenoh reconnects it and declares its token
+    again), and it rejoins, the same process: it steps again, and (realtime,
+    where the world checks it) its final map is the fold of the records it
+    holds, lacking none that uav-1 got. Lockstep is paced (10x real time) so
+    that the run outlasts the freeze."""
+    sc = scn.load(None, [f"mission.duration_s={duration_s}"])
+    async with open_swarm(sc, tmp_path, mode, pace=pace) as live:
+        pid = live.procs["uav-2"].pid
+        await live.wait_until(at_step(10), 120)
+        live.kill("uav-2", signal.SIGSTOP)
+        await live.wait_until(lambda p: "uav-2" not in p["alive"], 4 * LEASE_S)
+        live.procs["uav-2"].send_signal(signal.SIGCONT)
+        live.killed.discard("uav-2")
+        await live.wait_until(lambda p: "uav-2" in p["alive"], 4 * LEASE_S)
+        await live.wait_finished(240)
+        summary = live.summary()
+        assert live.procs["uav-2"].pid == pid and live.procs["uav-2"].returncode == 0  # the same process, ended well
+    events = [(f["uav"], f["event"]) for f in summary["faults"]]
+    assert events == [("uav-2", "died"), ("uav-2", "rejoined")], events
+    died, back = (f["step"] for f in summary["faults"])
+    assert 10 <= died < back < sc.mission.steps - 20
+    rows = [json.loads(line) for line in (tmp_path / "timeline.jsonl").read_text().splitlines()]
+    assert sum(1 for r in rows if r["step"] >= back and "uav-2" in r["agents"]) >= 20
+    assert "uav-2" not in rows[died]["agents"] if mode == "lockstep" else True
+    assert summary["bad_input"] == {} and summary["steps"] == sc.mission.steps
+    assert "back after" in (tmp_path / "logs" / "uav-2.log").read_text()
+    if mode == "realtime":
+        check = summary["held_check"]
+        assert sorted(check) == ["uav-1", "uav-2"]
+        for uid, entry in check.items():
+            assert entry["equals_fold_of_held"] is True and entry["lacks"] <= 5, (uid, entry)

@@ -98,8 +98,10 @@ def test_a_wrong_run_id_is_named(zenoh_router: RouterProcess, tmp_path: Path) ->
 
 def test_agents_stop_soon_after_the_world_dies(zenoh_router: RouterProcess, tmp_path: Path) -> None:
     """Started by hand (no launcher to watch): a world killed mid-run takes its
-    agents down as soon as its liveliness token is gone (well under a second
-    on an idle machine), not after their 30 s step timeout."""
+    agents down once its liveliness token has been gone for a second (the
+    agents' GONE_CONFIRM_S: a session the router drops takes the world's
+    token too), about 1.1 s on an idle machine, not after their 30 s step
+    timeout."""
     sc = tmp_path / "scenario.toml"
     sc.write_text(scn.to_toml(scn.load(None, [])))
     common = ["--connect", zenoh_router.endpoint, "--run-id", "orphans"]

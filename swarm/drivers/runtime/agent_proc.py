@@ -22,6 +22,17 @@ subscriptions reach the sender (a lost bundle would stall the lockstep).
 The agent stops on the world's or the launcher's ``stop``, on SIGINT or
 SIGTERM, or when the launcher it was started by is gone; before leaving it
 sends its final map and counters.
+
+Cut off (a process frozen past Zenoh's lease, a link down that long): the
+router drops the agent's session, and with it every token the agent sees,
+its own included, so the world and the launcher look gone. An agent whose
+own token goes is cut off, not abandoned: it waits up to
+``CUT_OFF_GRACE_S`` for Zenoh to reconnect (which declares its token
+again), and once its own, the world's and the launcher's tokens are back it
+rejoins as a restarted agent does: the world takes it back at the next step
+it begins (the world had declared it dead), its gates and checks take the
+world's step, however far ahead, and its brain goes on from where it froze
+(``replay`` re-acquires what it missed by anti-entropy).
 """
 
 from __future__ import annotations
@@ -71,6 +82,8 @@ GREET_BACKOFF = 1.5
 GREET_MAX_S = 0.5
 POSE_MEMORY = 10_000  # steps of own positions kept for late bundles
 FINAL_LINGER_S = 10.0  # after the final map, at most this long until the world leaves
+CUT_OFF_GRACE_S = 60.0  # a session the router dropped: this long (of the loop's clock) to be back in the run
+GONE_CONFIRM_S = 1.0  # the world's or launcher's token gone this long, and not the agent's own: they are gone
 
 
 class _FanOut(asyncio.Event):
@@ -173,6 +186,9 @@ class Agent:
         self._answered_at = -1.0  # when it last answered a peer's greeting (a restarted peer's)
         self.world_seen = False
         self.refused: str | None = None  # why this agent cannot join the run
+        self.cut_since: float | None = None  # when the router dropped its session (its own token went)
+        self.rejoining = False  # back from being cut off, until its next step
+        self.gone_since: float | None = None  # when the world's or the launcher's token went
 
     # --- inbound -------------------------------------------------------------
     def _pump(self) -> None:
@@ -188,15 +204,10 @@ class Agent:
                 self.stop.set()
                 if msg.reason.startswith(f"refused: {self.id} "):  # the world refused this very agent
                     self.refused = f"the world {msg.reason}"
-        if self.watch_launcher and LAUNCHER in self.members.dead:
-            log.warning("the launcher is gone: stopping")
-            self.stop.set()
         if not self.world_seen and "world" in self.members.alive:
             self.world_seen = True
             log.info("%s: the world of run %s is here", self.id, self.run)
-        if "world" in self.members.dead and not self.stop.is_set():  # it was here, and its token is gone
-            log.warning("the world is gone: stopping")
-            self.stop.set()
+        self._stop_if_left()
         now = time.time()
         for s in (s for sub in self.radio_subs for s in sub.drain()):
             got = self.bad.decode("radio", s, claimed=lambda m: m.uav if isinstance(m, Hello) else m[0].sender)
@@ -216,9 +227,51 @@ class Agent:
             self.unfiled.append((bundle, sent_wall_s))
         self._file()
 
+    def _stop_if_left(self) -> None:
+        """Stop when the world (it was here, and its token is gone) or the
+        launcher that started it is gone, for ``GONE_CONFIRM_S``: a dropped
+        session takes their tokens too, a moment before or after the agent's
+        own (:meth:`_cut_off`), and that is no reason to stop."""
+        cut = self._cut_off()
+        gone = [n for n, watched in ((LAUNCHER, self.watch_launcher), ("world", True))
+                if watched and n in self.members.dead]
+        if not gone or cut or self.stop.is_set():
+            self.gone_since = None
+            return
+        now = time.monotonic()
+        if self.gone_since is None:
+            self.gone_since = now
+            asyncio.get_running_loop().call_later(GONE_CONFIRM_S, self.notify.set)  # look again then
+        elif now - self.gone_since >= GONE_CONFIRM_S:
+            log.warning("the %s is gone: stopping", gone[0])
+            self.stop.set()
+
+    def _cut_off(self) -> bool:
+        """Whether its session is cut (the module's docstring): from its own
+        token going until its own, the world's and the launcher's are back."""
+        if self.token is None or self.stop.is_set():
+            return False
+        now = time.monotonic()
+        if self.cut_since is None and self.id in self.members.dead:
+            self.cut_since = now
+            log.warning("%s: its session was dropped (declared dead): waiting up to %.0f s to be back",
+                        self.id, CUT_OFF_GRACE_S)
+        if self.cut_since is None:
+            return False
+        if {self.id, "world"} | ({LAUNCHER} if self.watch_launcher else set()) <= self.members.alive:
+            log.warning("%s: back after %.1f s cut off: rejoining at the world's next step", self.id, now - self.cut_since)
+            self.cut_since, self.rejoining = None, True
+            return False
+        if now - self.cut_since > CUT_OFF_GRACE_S:
+            log.warning("%s: not back in the run %.0f s after its session was dropped: stopping", self.id, CUT_OFF_GRACE_S)
+            self.stop.set()
+            return False
+        return True
+
     def _gate_step(self) -> int:
-        """This agent's step, for its gates on Zenoh's thread (an int read is atomic)."""
-        return self.step
+        """This agent's step, for its gates on Zenoh's thread (an int read is
+        atomic); -1 while cut off or rejoining: the run has gone on without it."""
+        return -1 if self.rejoining or self.cut_since is not None else self.step
 
     def _answer(self, now: float) -> None:
         """A peer greets while this agent steps: a restarted peer, which declares
@@ -230,8 +283,8 @@ class Agent:
 
     def _now_step(self) -> int:
         """The step a message's step is checked against: this agent's, or before
-        its first step (it may be joining a run at any step) the mission's end."""
-        return self.step if self.step >= 0 else self.facts.steps
+        its first step or while it rejoins (it may be joining a run at any step) the mission's end."""
+        return self.step if self.step >= 0 and not self.rejoining and self.cut_since is None else self.facts.steps
 
     def _sane(self, bundle: RadioBundle) -> bool:
         """A bundle this run can have sent, newer than its sender's last (a
@@ -386,7 +439,13 @@ class Agent:
         timeout = STARTUP_TIMEOUT_S if self.step < 0 else STEP_TIMEOUT_S
         hint = asyncio.get_running_loop().call_later(HINT_AFTER_S, self._hint) if self.step < 0 else None
         try:
-            await wait_for(self.notify, ready, timeout, lambda: f"the observation of step {self.step + 1}")
+            try:
+                await wait_for(self.notify, ready, timeout, lambda: f"the observation of step {self.step + 1}")
+            except RuntimeFailure:
+                if self.cut_since is None and not self.rejoining:
+                    raise
+                # cut off (bounded by its grace) or back and waiting for the world's next step: once more
+                await wait_for(self.notify, ready, CUT_OFF_GRACE_S + timeout, lambda: "the observation to rejoin at")
         finally:
             if hint is not None:
                 hint.cancel()
@@ -443,6 +502,7 @@ class Agent:
         for key, payload in puts if self.mode == "lockstep" else puts[::-1]:
             self.bus.put(key, payload)
         self.step = k
+        self.rejoining = False
         self.busy_s += time.perf_counter() - t0
 
     def _held(self) -> dict[str, list[tuple[int, int]]] | None:

@@ -37,6 +37,7 @@ from swarm.core.camera import footprint_polygon
 from swarm.drivers.live import LiveSink, Pacer
 from swarm.drivers.radio import counters_from_wire
 from swarm.drivers.recording import RecordingSink, open_recording
+from swarm.drivers.runtime.admission import EXTRAS_PER_STEP
 from swarm.drivers.runtime.common import (
     HINT_AFTER_S,
     STARTUP_TIMEOUT_S,
@@ -91,7 +92,9 @@ class WorldProcess:
         n = self.notify
         self.cmd_sub = bus.subscribe(keys.all_of(run_id, "cmd"), 1 << 14, Overflow.DROP_NEWEST, n,
                                      self.bad.gate("cmd", self.uavs, lambda: self.side.step))
-        self.final_sub = bus.subscribe(keys.all_of(run_id, "final"), 256, Overflow.DROP_NEWEST, n)
+        # the finals' gate: a flood of copies cannot push an agent's real final map out of the queue
+        self.final_sub = bus.subscribe(keys.all_of(run_id, "final"), len(self.uavs) * (EXTRAS_PER_STEP + 2) + 64,
+                                       Overflow.DROP_NEWEST, n, self.bad.gate("final", self.uavs, lambda: self.side.step))
         self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
         self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))
         self.viewers = Membership(bus.watch_alive(keys.all_of(run_id, "viewer")))  # the live view's (swarm.drivers.live)
