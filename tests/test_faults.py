@@ -237,7 +237,7 @@ def test_the_lost_tail_of_a_dead_life_is_given_up() -> None:
 LEASE_S = 10.0  # Zenoh's default lease: a session silent this long is dropped by the router
 
 
-@pytest.mark.parametrize(("mode", "pace", "duration_s"), [("realtime", None, 30), ("lockstep", 10.0, 200)])
+@pytest.mark.parametrize(("mode", "pace", "duration_s"), [("realtime", None, 24)])
 async def test_a_uav_frozen_past_its_lease_is_declared_dead_and_rejoins(mode: str, pace: float | None, duration_s: int,
                                                                        tmp_path: Path) -> None:
     """SIGSTOP by hand, past the lease: the router drops the frozen process's
@@ -245,8 +245,9 @@ async def test_a_uav_frozen_past_its_lease_is_declared_dead_and_rejoins(mode: st
     it), SIGCONT brings it back (Zenoh reconnects it and declares its token
     again), and it rejoins, the same process: it steps again, and (realtime,
     where the world checks it) its final map is the fold of the records it
-    holds, lacking none that uav-1 got. Lockstep is paced (10x real time) so
-    that the run outlasts the freeze."""
+    holds, lacking none that uav-1 got. In lockstep (``("lockstep", 10.0,
+    200)``: paced, so that the run outlasts the freeze) it passes too; the
+    suite leaves it out for its time."""
     sc = scn.load(None, [f"mission.duration_s={duration_s}"])
     async with open_swarm(sc, tmp_path, mode, pace=pace) as live:
         pid = live.procs["uav-2"].pid

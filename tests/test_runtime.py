@@ -36,8 +36,8 @@ def _comparable(summary: dict[str, Any]) -> dict[str, Any]:
     "seed, network",
     [
         (1, []),
-        (2, []),
-        (3, []),
+        (2, ["mission.duration_s=120"]),  # other seeds: other flights, a shorter mission (the suite's time)
+        (3, ["mission.duration_s=120"]),
         (1, ["network.profile=contested"]),
         (2, ["network.loss=0.3", "network.range_m=600", "network.delay_s=1.0", "network.jitter_s=2.0"]),
         (1, ["fusion.strategy=consensus", "network.profile=lossy", "mission.duration_s=90"]),

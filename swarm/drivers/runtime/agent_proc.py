@@ -23,16 +23,10 @@ The agent stops on the world's or the launcher's ``stop``, on SIGINT or
 SIGTERM, or when the launcher it was started by is gone; before leaving it
 sends its final map and counters.
 
-Cut off (a process frozen past Zenoh's lease, a link down that long): the
-router drops the agent's session, and with it every token the agent sees,
-its own included, so the world and the launcher look gone. An agent whose
-own token goes is cut off, not abandoned: it waits up to
-``CUT_OFF_GRACE_S`` for Zenoh to reconnect (which declares its token
-again), and once its own, the world's and the launcher's tokens are back it
-rejoins as a restarted agent does: the world takes it back at the next step
-it begins (the world had declared it dead), its gates and checks take the
-world's step, however far ahead, and its brain goes on from where it froze
-(``replay`` re-acquires what it missed by anti-entropy).
+Cut off (a process frozen past Zenoh's lease, a link down that long), an
+agent waits to be reconnected and rejoins the run, the same process with
+its brain (``replay`` re-acquires what it missed by anti-entropy): see
+:mod:`swarm.drivers.runtime.presence`.
 """
 
 from __future__ import annotations
@@ -70,20 +64,18 @@ from swarm.drivers.runtime.common import (
     max_rss_mib,
     wait_for,
 )
+from swarm.drivers.runtime.presence import CUT_OFF_GRACE_S, Presence
 from swarm.protocol import checks, keys, wire
 from swarm.protocol.messages import CmdMessage, FinalMessage, Hello, ObsMessage, report_of
 from swarm.protocol.records import RadioBundle
 
 log = logging.getLogger(__name__)
-LAUNCHER = "launcher"
 LAST_BUNDLES_TIMEOUT_S = 2.0
 GREET_EVERY_S = 0.05  # the first greetings' interval; it grows by GREET_BACKOFF up to GREET_MAX_S
 GREET_BACKOFF = 1.5
 GREET_MAX_S = 0.5
 POSE_MEMORY = 10_000  # steps of own positions kept for late bundles
 FINAL_LINGER_S = 10.0  # after the final map, at most this long until the world leaves
-CUT_OFF_GRACE_S = 60.0  # a session the router dropped: this long (of the loop's clock) to be back in the run
-GONE_CONFIRM_S = 1.0  # the world's or launcher's token gone this long, and not the agent's own: they are gone
 
 
 class _FanOut(asyncio.Event):
@@ -186,9 +178,7 @@ class Agent:
         self._answered_at = -1.0  # when it last answered a peer's greeting (a restarted peer's)
         self.world_seen = False
         self.refused: str | None = None  # why this agent cannot join the run
-        self.cut_since: float | None = None  # when the router dropped its session (its own token went)
-        self.rejoining = False  # back from being cut off, until its next step
-        self.gone_since: float | None = None  # when the world's or the launcher's token went
+        self.presence = Presence(self.members, uav_id, watch_launcher, n)  # when to stop; cut off and back
 
     # --- inbound -------------------------------------------------------------
     def _pump(self) -> None:
@@ -228,50 +218,15 @@ class Agent:
         self._file()
 
     def _stop_if_left(self) -> None:
-        """Stop when the world (it was here, and its token is gone) or the
-        launcher that started it is gone, for ``GONE_CONFIRM_S``: a dropped
-        session takes their tokens too, a moment before or after the agent's
-        own (:meth:`_cut_off`), and that is no reason to stop."""
-        cut = self._cut_off()
-        gone = [n for n, watched in ((LAUNCHER, self.watch_launcher), ("world", True))
-                if watched and n in self.members.dead]
-        if not gone or cut or self.stop.is_set():
-            self.gone_since = None
-            return
-        now = time.monotonic()
-        if self.gone_since is None:
-            self.gone_since = now
-            asyncio.get_running_loop().call_later(GONE_CONFIRM_S, self.notify.set)  # look again then
-        elif now - self.gone_since >= GONE_CONFIRM_S:
-            log.warning("the %s is gone: stopping", gone[0])
+        why = self.presence.why_stop(self.token is not None) if not self.stop.is_set() else None
+        if why is not None:
+            log.warning("%s: stopping", why)
             self.stop.set()
-
-    def _cut_off(self) -> bool:
-        """Whether its session is cut (the module's docstring): from its own
-        token going until its own, the world's and the launcher's are back."""
-        if self.token is None or self.stop.is_set():
-            return False
-        now = time.monotonic()
-        if self.cut_since is None and self.id in self.members.dead:
-            self.cut_since = now
-            log.warning("%s: its session was dropped (declared dead): waiting up to %.0f s to be back",
-                        self.id, CUT_OFF_GRACE_S)
-        if self.cut_since is None:
-            return False
-        if {self.id, "world"} | ({LAUNCHER} if self.watch_launcher else set()) <= self.members.alive:
-            log.warning("%s: back after %.1f s cut off: rejoining at the world's next step", self.id, now - self.cut_since)
-            self.cut_since, self.rejoining = None, True
-            return False
-        if now - self.cut_since > CUT_OFF_GRACE_S:
-            log.warning("%s: not back in the run %.0f s after its session was dropped: stopping", self.id, CUT_OFF_GRACE_S)
-            self.stop.set()
-            return False
-        return True
 
     def _gate_step(self) -> int:
         """This agent's step, for its gates on Zenoh's thread (an int read is
         atomic); -1 while cut off or rejoining: the run has gone on without it."""
-        return -1 if self.rejoining or self.cut_since is not None else self.step
+        return -1 if self.presence.away else self.step
 
     def _answer(self, now: float) -> None:
         """A peer greets while this agent steps: a restarted peer, which declares
@@ -284,7 +239,7 @@ class Agent:
     def _now_step(self) -> int:
         """The step a message's step is checked against: this agent's, or before
         its first step or while it rejoins (it may be joining a run at any step) the mission's end."""
-        return self.step if self.step >= 0 and not self.rejoining and self.cut_since is None else self.facts.steps
+        return self.step if self.step >= 0 and not self.presence.away else self.facts.steps
 
     def _sane(self, bundle: RadioBundle) -> bool:
         """A bundle this run can have sent, newer than its sender's last (a
@@ -442,7 +397,7 @@ class Agent:
             try:
                 await wait_for(self.notify, ready, timeout, lambda: f"the observation of step {self.step + 1}")
             except RuntimeFailure:
-                if self.cut_since is None and not self.rejoining:
+                if not self.presence.away:
                     raise
                 # cut off (bounded by its grace) or back and waiting for the world's next step: once more
                 await wait_for(self.notify, ready, CUT_OFF_GRACE_S + timeout, lambda: "the observation to rejoin at")
@@ -502,7 +457,7 @@ class Agent:
         for key, payload in puts if self.mode == "lockstep" else puts[::-1]:
             self.bus.put(key, payload)
         self.step = k
-        self.rejoining = False
+        self.presence.stepped()
         self.busy_s += time.perf_counter() - t0
 
     def _held(self) -> dict[str, list[tuple[int, int]]] | None:

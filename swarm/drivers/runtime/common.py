@@ -140,6 +140,7 @@ class Membership:
     sub: Subscription
     alive: set[str] = field(default_factory=set)
     dead: set[str] = field(default_factory=set)
+    departures: dict[str, int] = field(default_factory=dict)  # how often each name's token went (it may be back)
 
     def update(self) -> None:
         for s in self.sub.drain():
@@ -152,6 +153,7 @@ class Membership:
                     log.info("%s is gone", name)
                 self.alive.discard(name)
                 self.dead.add(name)
+                self.departures[name] = self.departures.get(name, 0) + 1
 
 
 class Refused(RuntimeFailure):
