@@ -44,6 +44,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from statistics import NormalDist
 
+from netem.latency import LatencyTally
 from swarm.config.links import LinkParams, Outage, Partition
 from swarm.config.vocab import CAUSES, Cause
 
@@ -102,18 +103,12 @@ def steps_for(latency_s: float, dt_s: float) -> int:
     return max(1, math.ceil(latency_s / dt_s - 1e-9))
 
 
-def _quantile(xs: list[float], q: float) -> float:
-    """Linear interpolation between the order statistics of sorted ``xs`` (numpy's default)."""
-    pos = q * (len(xs) - 1)
-    lo, hi = int(pos), min(int(pos) + 1, len(xs) - 1)
-    return xs[lo] + (xs[hi] - xs[lo]) * (pos - lo)
+LATENCY_QUANTILES = {"p50": 0.5, "p90": 0.9, "p99": 0.99, "max": 1.0}
 
 
-def _latency_summary(latencies_s: list[float]) -> dict[str, float | None]:
-    """p50, p90, p99 and max in seconds; all None when nothing was delivered."""
-    xs = sorted(latencies_s)
-    qs = {"p50": 0.5, "p90": 0.9, "p99": 0.99, "max": 1.0}
-    return {k: (_quantile(xs, q) if xs else None) for k, q in qs.items()}
+def _latency_summary(latency: LatencyTally) -> dict[str, float | None]:
+    """p50, p90, p99 and max in seconds (within 0.25 %: netem.latency); all None when nothing was delivered."""
+    return latency.quantiles(LATENCY_QUANTILES)
 
 
 @dataclass(slots=True)
@@ -125,7 +120,7 @@ class LinkTally:
     duplicated: int = 0
     bytes_sent: int = 0
     dropped: dict[str, int] = field(default_factory=lambda: dict.fromkeys(CAUSES, 0))
-    latencies_s: list[float] = field(default_factory=list)  # first copies, in seq order
+    latency: LatencyTally = field(default_factory=LatencyTally)  # of first copies, in bounded memory
 
     def record(self, decision: Decision, size_bytes: int) -> None:
         self.sent += 1
@@ -133,7 +128,7 @@ class LinkTally:
         if decision.delivered:
             self.delivered += 1
             self.duplicated += decision.copies == 2
-            self.latencies_s.append(decision.latency_s)
+            self.latency.add(decision.latency_s)
         else:
             self.dropped[decision.cause] += 1  # type: ignore[index]
 
@@ -142,7 +137,7 @@ class LinkTally:
             setattr(self, key, getattr(self, key) + getattr(other, key))
         for cause, n in other.dropped.items():
             self.dropped[cause] += n
-        self.latencies_s.extend(other.latencies_s)
+        self.latency.merge(other.latency)
 
     def counts(self) -> dict[str, object]:
         return {**{k: getattr(self, k) for k in _COUNTS}, "dropped": dict(self.dropped)}
@@ -167,8 +162,8 @@ class LinkCounters:
         return self._total().counts()
 
     def as_dict(self) -> dict[str, object]:
-        links = {n: {**t.counts(), "latency_s": _latency_summary(t.latencies_s)} for n, t in sorted(self.links.items())}
-        return {**self.totals(), "links": links, "latency_s": _latency_summary(self._total().latencies_s)}
+        links = {n: {**t.counts(), "latency_s": _latency_summary(t.latency)} for n, t in sorted(self.links.items())}
+        return {**self.totals(), "links": links, "latency_s": _latency_summary(self._total().latency)}
 
     @classmethod
     def merge(cls, *many: LinkCounters) -> LinkCounters:

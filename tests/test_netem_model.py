@@ -184,7 +184,7 @@ def test_the_bucket_belongs_to_the_sender() -> None:
     for k in range(20):
         b_fate = late.decide("a", "b", k, k * 0.1, 400, 0.0)
         assert k < 15 or late.decide("a", "e", k, k * 0.1, 400, 0.0) == b_fate
-    assert late.counters.links["a->e"].latencies_s[0] > 2.0
+    assert late.counters.links["a->e"].latency.quantiles({"min": 0.0})["min"] > 2.0
 
 
 # --- partitions and outages -----------------------------------------------------------------
@@ -336,5 +336,6 @@ def test_counters_are_json_ready_with_every_cause() -> None:
     lossy = LinkModel(NetemConfig(seed=0, default=LinkParams(delay_s=0.1, jitter_s=0.1)))
     lat = [lossy.decide("a", "b", k, 0.0, 1, 0.0).latency_s for k in range(1001)]
     summary = lossy.counters.as_dict()["latency_s"]
-    assert summary["p50"] == pytest.approx(np.quantile(lat, 0.5)) and summary["max"] == max(lat)
-    assert summary["p99"] == pytest.approx(np.quantile(lat, 0.99))
+    assert summary["p50"] == pytest.approx(np.quantile(lat, 0.5), rel=0.0025)  # netem.latency's buckets
+    assert summary["max"] == pytest.approx(max(lat), rel=0.0025)
+    assert summary["p99"] == pytest.approx(np.quantile(lat, 0.99), rel=0.0025)

@@ -20,6 +20,7 @@ import math
 from collections import defaultdict
 from typing import Any, Mapping
 
+from netem.latency import LatencyTally
 from netem.model import LinkCounters, LinkModel, LinkTally, NetemConfig, steps_for
 from swarm.protocol import wire
 from swarm.protocol.records import RadioBundle
@@ -88,7 +89,7 @@ class NetemRadio:
 # --- the counters on the wire (an agent's final message) --------------------
 def counters_to_wire(c: LinkCounters) -> dict[str, Any]:
     return {
-        name: {**t.counts(), "lat": [float(x) for x in t.latencies_s]} for name, t in sorted(c.links.items())
+        name: {**t.counts(), "lat": [[b, n] for b, n in sorted(t.latency.counts.items())]} for name, t in sorted(c.links.items())
     }
 
 
@@ -100,7 +101,7 @@ def counters_from_wire(raw: Mapping[str, Any]) -> LinkCounters:
             delivered=int(t["delivered"]),
             duplicated=int(t["duplicated"]),
             bytes_sent=int(t["bytes_sent"]),
-            latencies_s=[float(x) for x in t["lat"]],
+            latency=LatencyTally({int(b): int(n) for b, n in t["lat"]}),
         )
         for cause, n in t["dropped"].items():
             tally.dropped[str(cause)] = int(n)

@@ -427,7 +427,7 @@ def _dheld(raw: Any) -> dict[str, list[tuple[int, int]]]:
 
 def _dcomm(c: Any) -> dict[str, Any]:
     """Per-link counters: {"a->b": {sent, delivered, duplicated, bytes_sent: int,
-    dropped: {cause: int}, lat: [seconds]}}."""
+    dropped: {cause: int}, lat: [[bucket, count]]}} (netem.latency's buckets)."""
     if not isinstance(c, dict):
         raise WireError("schema", "comm: expected a map")
     out: dict[str, Any] = {}
@@ -436,7 +436,8 @@ def _dcomm(c: Any) -> dict[str, Any]:
             raise WireError("schema", f"comm {name!r}: expected a map with 'dropped'")
         counts = {k: _int(t[k], k) for k in ("sent", "delivered", "duplicated", "bytes_sent")}
         dropped = {_str(k, "cause"): _int(v, "dropped") for k, v in t["dropped"].items()}
-        lat = [_num(x, "latency") for x in _list(t["lat"], "latencies")]
+        lat = [[_int(b, "latency bucket", -1), _int(n, "latency count", 1)] for b, n in
+               (_list(x, "latency", 2) for x in _list(t["lat"], "latencies"))]
         out[_str(name, "link")] = {**counts, "dropped": dropped, "lat": lat}
     return out
 

@@ -42,6 +42,7 @@ import numpy as np
 from agents.belief import BeliefModel
 from agents.brain import AgentBrain
 from agents.fusion.replay import Replay
+from netem.latency import LatencyTally
 from netem.profiles import netem_config
 from swarm.bus.base import Bus, Overflow, Sample, Subscription, Token
 from swarm.config import loader as scn
@@ -153,7 +154,7 @@ class Agent:
         self.stop = asyncio.Event()
         self.held: dict[str, int] = {}  # peer -> newest step of its bundles received
         self.greeted: set[str] = set()  # peers heard on their radio keys (a greeting or a bundle)
-        self.latency_ms: list[float] = []
+        self.latency = LatencyTally()  # realtime: the radio's wall-clock latency, bounded (netem.latency)
         self.busy_s = 0.0  # time spent stepping (brain, encode, publish), for the runtime counters
         self.step = -1
         self.last_seq: int | None = None  # the number of its last record
@@ -212,7 +213,7 @@ class Agent:
                 continue
             self.greeted.add(bundle.sender)
             if sent_wall_s > 0:
-                self.latency_ms.append((now - sent_wall_s) * 1e3)
+                self.latency.add(max(0.0, now - sent_wall_s))
             self.held[bundle.sender] = bundle.step
             self.unfiled.append((bundle, sent_wall_s))
         self._file()
@@ -471,12 +472,12 @@ class Agent:
 
     def _send_final(self) -> None:
         stats: dict[str, float] = {
-            "radio_latency_n": float(len(self.latency_ms)), "busy_s": self.busy_s, "prepared_steps": float(self.prepared_n),
+            "radio_latency_n": float(len(self.latency)), "busy_s": self.busy_s, "prepared_steps": float(self.prepared_n),
             "max_rss_mib": max_rss_mib(),
         }
-        if self.latency_ms:
-            p50, p99 = np.percentile(self.latency_ms, [50, 99])
-            stats.update(radio_latency_p50_ms=float(p50), radio_latency_p99_ms=float(p99))
+        if len(self.latency):
+            lat = self.latency.quantiles({"p50": 0.5, "p99": 0.99})
+            stats.update(radio_latency_p50_ms=1e3 * (lat["p50"] or 0.0), radio_latency_p99_ms=1e3 * (lat["p99"] or 0.0))
         held = self._held()
         comm = counters_to_wire(self.radio.counters)
         q = self.stepped_q if self.prepared > self.step and self.stepped_q is not None else self.brain.belief.q
