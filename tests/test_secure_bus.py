@@ -112,4 +112,5 @@ def test_a_uav_cannot_declare_another_ones_liveliness(kit: Credentials, router: 
         _wait(lambda: keys.alive(RUN, "uav-2") in seen, "uav-2's own token seen")  # declared after the fake one
         for h in (fake, own, watch):
             h.undeclare()
-    assert seen == [keys.alive(RUN, "uav-2")]
+    # its own token may come twice (the history's answer and the live declaration, when they cross: seen under load)
+    assert set(seen) == {keys.alive(RUN, "uav-2")}
