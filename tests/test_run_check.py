@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 import subprocess
 import sys
 import time
@@ -13,6 +14,8 @@ from pathlib import Path
 
 from swarm.config import loader as scn
 from swarm.testing import RouterProcess
+
+log = logging.getLogger(__name__)
 
 WAIT_S = 90.0  # generous; the hint comes after HINT_AFTER_S (5 s)
 ORPHAN_EXIT_S = 10.0  # a liveness bound for a loaded machine, a third of the step timeout
@@ -100,7 +103,7 @@ def test_agents_stop_soon_after_the_world_dies(zenoh_router: RouterProcess, tmp_
     """Started by hand (no launcher to watch): a world killed mid-run takes its
     agents down once its liveliness token has been gone for a second (the
     agents' GONE_CONFIRM_S: a session the router drops takes the world's
-    token too), about 1.1 s on an idle machine, not after their 30 s step
+    token too), 1.26-1.31 s in three runs, not after their 30 s step
     timeout."""
     sc = tmp_path / "scenario.toml"
     sc.write_text(scn.to_toml(scn.load(None, [])))
@@ -118,6 +121,7 @@ def test_agents_stop_soon_after_the_world_dies(zenoh_router: RouterProcess, tmp_
         took_s = time.monotonic() - killed
     finally:
         _end(procs)
+    log.info("the agents exited %.2f s after the world was killed", took_s)
     assert took_s < ORPHAN_EXIT_S, f"the agents took {took_s:.1f} s"
     assert all("the world is gone: stopping" in logs[u].read_text() for u in ("uav-1", "uav-2"))
 
