@@ -23,7 +23,20 @@ import numpy as np
 from swarm.config.vocab import MODES
 from swarm.protocol.checks import RunFacts, check_points
 from swarm.protocol.frame import Frame
-from swarm.protocol.wire import MAX_FINAL_BYTES, VERSION, WireError, _int, _list, _num, _shape, _str, _unzip, _vec
+from swarm.protocol.wire import (
+    MAX_FINAL_BYTES,
+    VERSION,
+    WireError,
+    _int,
+    _list,
+    _num,
+    _shape,
+    _str,
+    _unzip,
+    _vec,
+    schema_checked,
+    unpack,
+)
 
 KIND = "view"
 MAX_EVENT_CHARS = 256
@@ -54,20 +67,8 @@ def _bytes(q: np.ndarray) -> bytes:
 
 def decode_frame(payload: bytes, facts: RunFacts) -> Frame:
     """The frame of a view message, checked against the run; WireError if it is bad."""
-    if len(payload) > MAX_FINAL_BYTES:
-        raise WireError("oversize", f"{len(payload)} bytes > {MAX_FINAL_BYTES}")
-    try:
-        m = msgpack.unpackb(payload, raw=False, strict_map_key=True)
-    except Exception as e:  # msgpack raises several types for bad bytes
-        raise WireError("undecodable", type(e).__name__) from None
-    if not isinstance(m, dict) or m.get("v") != VERSION or m.get("k") != KIND:
-        raise WireError("schema", f"not a view message of version {VERSION}")
-    try:
-        return _frame(m, facts)
-    except (KeyError, TypeError, IndexError, ValueError, OverflowError) as e:
-        if isinstance(e, WireError):
-            raise
-        raise WireError("schema", f"{type(e).__name__}: {e}") from None
+    m = unpack(payload, MAX_FINAL_BYTES, (KIND,))
+    return schema_checked(lambda x: _frame(x, facts), m)
 
 
 def _frame(m: dict[str, Any], facts: RunFacts) -> Frame:

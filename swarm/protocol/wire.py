@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import struct
 import zlib
-from typing import Any, Callable, Literal, cast, overload
+from typing import Any, Callable, Literal, TypeVar, cast, overload
 
 import msgpack
 import numpy as np
@@ -494,7 +494,15 @@ def decode(kind: Kind, payload: bytes) -> Message:
     """Decode one message of ``kind``; raise WireError for anything else.
     A radio message decodes to its bundle and its wall-clock send time (0.0
     in lockstep)."""
-    limit = MAX_FINAL_BYTES if kind == "final" else MAX_BYTES
+    m = unpack(payload, MAX_FINAL_BYTES if kind == "final" else MAX_BYTES, KINDS_ON_KEY.get(kind, (kind,)))
+    return schema_checked(DECODERS[kind], m)
+
+
+T = TypeVar("T")
+
+
+def unpack(payload: bytes, limit: int, kinds: tuple[str, ...]) -> dict[str, Any]:
+    """The msgpack map of a message of one of ``kinds`` and of this version, at most ``limit`` bytes; WireError else."""
     if len(payload) > limit:
         raise WireError("oversize", f"{len(payload)} bytes > {limit}")
     try:
@@ -505,10 +513,15 @@ def decode(kind: Kind, payload: bytes) -> Message:
         raise WireError("undecodable", "not a map")
     if type(m.get("v")) is not int or m["v"] != VERSION:
         raise WireError("version", f"version {m.get('v')!r}, expected {VERSION}")
-    if m.get("k") not in KINDS_ON_KEY.get(kind, (kind,)):
-        raise WireError("schema", f"kind {m.get('k')!r}, expected {kind!r}")
+    if m.get("k") not in kinds:
+        raise WireError("schema", f"kind {m.get('k')!r}, expected {kinds[0]!r}")
+    return m
+
+
+def schema_checked(decoder: Callable[[dict[str, Any]], T], m: dict[str, Any]) -> T:
+    """``decoder(m)``, whatever it raises on a malformed message turned into WireError("schema")."""
     try:
-        return DECODERS[kind](m)
+        return decoder(m)
     except (KeyError, TypeError, IndexError, ValueError, OverflowError) as e:
         if isinstance(e, WireError):
             raise
