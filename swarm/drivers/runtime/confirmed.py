@@ -14,6 +14,7 @@ may still be in flight): the chaos test's measures (``tests/test_chaos.py``).
 
 from __future__ import annotations
 
+import logging
 from typing import Any
 
 from agents.belief import BeliefModel
@@ -23,9 +24,10 @@ from swarm.protocol.messages import FinalMessage
 from swarm.protocol.records import ObsRecord, own_record
 from swarm.world.model import UavObservation
 
+log = logging.getLogger(__name__)
 KEPT_STEPS = 256  # observations kept for a command that comes late
 TIP_STEPS = 100  # records this recent may still be on their way (relays back off to 40 steps): not lacking
-MAX_RECORDS = 50_000  # a longer or bigger run is not checked (each agent's fold from scratch)
+MAX_RECORDS = 50_000  # a longer or bigger run is not checked (each agent's fold from scratch), nor kept
 
 Held = dict[str, list[tuple[int, int]]]
 
@@ -39,9 +41,12 @@ class Confirmed:
         self.model = model
         self.records: dict[tuple[str, int], ObsRecord] = {}
         self.given: dict[int, dict[str, UavObservation]] = {}  # step -> uav -> its observation
+        self.overflowed = False  # past MAX_RECORDS: nothing more is kept (the world's memory stays flat)
 
     def gave(self, step: int, obs: dict[str, UavObservation]) -> None:
         """The world gave out these observations at ``step``."""
+        if self.overflowed:
+            return
         self.given[step] = dict(obs)
         self.given.pop(step - KEPT_STEPS, None)
 
@@ -50,13 +55,16 @@ class Confirmed:
         o = self.given.get(step, {}).pop(uav, None)
         if o is not None:
             self.records[(uav, seq)] = own_record(uav, step, o.pose, o.gimbal, o.detections, seq)
+        if len(self.records) > MAX_RECORDS:
+            log.info("more than %d records: the agents' maps will not be checked (held_check {})", MAX_RECORDS)
+            self.records, self.given, self.overflowed = {}, {}, True
 
     def check(self, finals: dict[str, FinalMessage]) -> dict[str, dict[str, Any]]:
         """Per agent that says what it got: whether its final map is the fold
         of those records, and how many records another agent got that it lacks."""
         helds = {u: f.held for u, f in finals.items() if f.held is not None}
         out: dict[str, dict[str, Any]] = {}
-        if len(self.records) > MAX_RECORDS:
+        if self.overflowed:
             return out
         for uid, held in sorted(helds.items()):
             k = finals[uid].step
