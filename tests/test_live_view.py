@@ -172,3 +172,23 @@ def test_a_live_view_that_cannot_be_is_refused_before_the_run(args: list[str], t
     err = capsys.readouterr().err
     flag = "--live" if "--live" in args else "--pace"
     assert flag in err and not (tmp_path / "run" / "summary.json").exists()
+
+
+async def test_a_viewer_that_cannot_serve_leaves_the_run_going(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    """Past the preflight (the port taken by someone since): the viewer
+    process fails, the run goes on without its live view, and says so."""
+    import socket
+
+    from swarm.drivers.live import LiveSpec
+    from swarm.drivers.runtime.launcher import open_swarm
+
+    sc = scn.load(None, ["mission.duration_s=6"])
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        async with open_swarm(sc, tmp_path, "lockstep", view=LiveSpec(taken.getsockname()[1])) as live:
+            await live.wait_finished(120)
+            summary = live.summary()
+    assert summary["steps"] == sc.mission.steps
+    assert "cannot serve on 127.0.0.1" in (tmp_path / "logs" / "viewer.log").read_text()
+    assert any("the live viewer exited with status 2" in r.getMessage() for r in caplog.records)

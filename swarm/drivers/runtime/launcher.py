@@ -359,5 +359,8 @@ async def open_swarm(
             await reap(procs, 0.0)
         if viewer is not None:
             await reap({"viewer": viewer}, STOP_GRACE_S)  # it ends when the world's token goes
+            if viewer.returncode not in (0, -signal.SIGTERM):  # the run went on without its live view
+                log.warning("the live viewer exited with status %s: %s", viewer.returncode,
+                            tail(log_path(out, "viewer"), 3))
         if server is not None:
             await server.close()
