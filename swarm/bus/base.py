@@ -105,8 +105,9 @@ class Bus(ABC):
     """Bytes on keys. Implementations must be used from one event loop."""
 
     @abstractmethod
-    def put(self, key: str, payload: bytes) -> None:
-        """Publish without waiting for anyone."""
+    def put(self, key: str, payload: bytes, droppable: bool = False) -> None:
+        """Publish without waiting for anyone; ``droppable``: a congested path
+        may drop it rather than slow the sender (what a watcher is sent)."""
 
     @abstractmethod
     def subscribe(

@@ -45,7 +45,7 @@ class MemoryBus(Bus):
         self._watches: list[tuple[str, Subscription]] = []
         self._tokens: dict[str, int] = {}  # key -> tokens declared on it; alive while > 0 (as Zenoh)
 
-    def put(self, key: str, payload: bytes) -> None:
+    def put(self, key: str, payload: bytes, droppable: bool = False) -> None:
         for expr, sub, admit in list(self._subs):
             if key_matches(expr, key) and (admit is None or admit(key, payload)):
                 sub.offer(Sample(key, payload))

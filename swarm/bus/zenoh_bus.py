@@ -103,12 +103,14 @@ class ZenohBus(Bus):
         loop = asyncio.get_running_loop()
         return cls(await asyncio.to_thread(zenoh.open, config), loop)
 
-    def put(self, key: str, payload: bytes) -> None:
+    def put(self, key: str, payload: bytes, droppable: bool = False) -> None:
+        """Reliable, and blocking on congestion (a lockstep message must not be
+        lost); ``droppable``: dropped on congestion instead (a stuck viewer
+        must not stall the world)."""
         pub = self._publishers.get(key)
         if pub is None:
-            pub = self.session.declare_publisher(
-                key, congestion_control=zenoh.CongestionControl.BLOCK, reliability=zenoh.Reliability.RELIABLE
-            )
+            congestion = zenoh.CongestionControl.DROP if droppable else zenoh.CongestionControl.BLOCK
+            pub = self.session.declare_publisher(key, congestion_control=congestion, reliability=zenoh.Reliability.RELIABLE)
             self._publishers[key] = pub
         pub.put(payload)
 

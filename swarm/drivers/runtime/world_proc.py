@@ -211,7 +211,7 @@ class WorldProcess:
 
     def _show(self, frame: Frame) -> None:
         """A step's frame to the live viewers (swarm.drivers.live)."""
-        self.bus.put(keys.view(self.run), view.encode_frame(frame))
+        self.bus.put(keys.view(self.run), view.encode_frame(frame), droppable=True)  # a stuck viewer never stalls the run
 
     def _publish_obs(self) -> dict[str, Any]:
         """Each UAV in the world at this step gets its observation, naming the
