@@ -51,7 +51,7 @@ def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def _watch(runner: str, mode: str, out: Path) -> tuple[Received, int]:
+def _watch(runner: str, mode: str, out: Path) -> Received:
     port = free_port()
     how = ["--pace", "4"] if mode == "lockstep" else ["--mode", "realtime", "--set", "mission.duration_s=12"]
     cmd = [sys.executable, "-m", "swarm.cli", "run", "--runner", runner, "--out", str(out), "--live", str(port),
@@ -65,12 +65,12 @@ def _watch(runner: str, mode: str, out: Path) -> tuple[Received, int]:
             proc.kill()
             proc.wait()
     assert proc.returncode == 0, err.decode()[-2000:]
-    return got, port
+    return got
 
 
 @pytest.mark.parametrize(("runner", "mode"), [("inproc", "lockstep"), ("zenoh", "lockstep"), ("zenoh", "realtime")])
 def test_a_websocket_client_sees_what_the_recording_holds(runner: str, mode: str, reference: Path, tmp_path: Path) -> None:
-    got, _ = _watch(runner, mode, tmp_path / "run")
+    got = _watch(runner, mode, tmp_path / "run")
     assert {names.TOPIC_SCENE, names.TOPIC_STATE, names.TOPIC_EVENTS, names.TOPIC_AREAS} <= set(got.channels)
     assert got.channels[names.TOPIC_SCENE]["schemaName"] == "foxglove.SceneUpdate"
     assert got.channels[names.map_topic("uav-1")]["schemaName"] == "foxglove.Grid"

@@ -282,3 +282,15 @@ async def test_alive_now_asks_the_router(zenoh_bus_factory: BusFactory) -> None:
         while await b.alive_now(key):  # noqa: ASYNC110 (a query, not an event)
             await asyncio.sleep(0.02)
     assert await b.alive_now("swarm/*/alive/world") == ["swarm/test-other/alive/world"]
+
+
+async def test_a_droppable_put_drops_on_congestion_and_the_others_block(zenoh_bus_factory: BusFactory) -> None:
+    """What a watcher is sent (the live view's frames) may be dropped rather
+    than stall the sender; every other key blocks (a lockstep message must not be lost)."""
+    import zenoh
+
+    a = zenoh_bus_factory()
+    a.put("swarm/test/cc/view", b"frame", droppable=True)
+    a.put("swarm/test/cc/cmd", b"command")
+    assert a._publishers["swarm/test/cc/view"].congestion_control == zenoh.CongestionControl.DROP
+    assert a._publishers["swarm/test/cc/cmd"].congestion_control == zenoh.CongestionControl.BLOCK

@@ -103,15 +103,16 @@ class RecordStore:
             self._wm_arr[self._at[origin]] = n
 
     def _note_adopted(self, origin: str, lo: int, hi: int, above: set[int]) -> None:
-        """The seqs lo..hi not held, as ranges, into ``adopted``."""
+        """The seqs lo..hi not held, as ranges, into ``adopted`` (the gaps between
+        the held ones: a restart's floor may count thousands at once)."""
         runs = self.adopted.setdefault(origin, [])
-        start = None
-        for s in range(lo, hi + 2):
-            if s <= hi and s not in above:
-                start = s if start is None else start
-            elif start is not None:
+        start = lo
+        for s in sorted(x for x in above if lo <= x <= hi):
+            if s > start:
                 runs.append((start, s - 1))
-                start = None
+            start = s + 1
+        if start <= hi:
+            runs.append((start, hi))
 
     def got(self) -> dict[str, list[tuple[int, int]]]:
         """Per origin, the seq ranges [lo, hi] really held (received or made,

@@ -47,7 +47,6 @@ class LiveSink:
     def __init__(self, sc: Scenario, show: Callable[[Frame], None], watched: Callable[[], bool] = lambda: True) -> None:
         self.maker = FrameMaker(sc, with_maps=True)
         self.show, self.watched = show, watched
-        self.dt_s = sc.mission.dt_s
         self.shown = 0
 
     def __call__(self, truth: Truth, reports: Mapping[str, AgentReport]) -> None:
@@ -55,7 +54,7 @@ class LiveSink:
             self.show(self.maker.frame(truth, reports))
             self.shown += 1
         else:  # nobody watches: only what the next frame's events are told from
-            self.maker.events(truth, sorted(reports.items()), truth.step * self.dt_s)
+            self.maker.skip(truth, reports)
 
 
 class Pacer:

@@ -65,6 +65,10 @@ class FrameMaker:
             radio_bytes_total=dict(self.radio_totals),
         )
 
+    def skip(self, truth: Truth, reports: Mapping[str, AgentReport]) -> None:
+        """A step nobody is shown: only the state the next frame is told from is kept."""
+        self.events(truth, sorted(reports.items()), truth.step * self.dt_s)
+
     def events(self, truth: Truth, ordered: list[tuple[str, AgentReport]], t_s: float) -> tuple[str, ...]:
         """The step's events; the state they are told from and the radio's totals, kept."""
         for uid, rep in ordered:
