@@ -24,12 +24,13 @@ operations in the same order on each side, so the same bits.
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from swarm.config.types import Scenario
-from swarm.core import probmap
+from swarm.core import kernels, probmap
 from swarm.core.camera import CameraPose, footprint_cells
 from swarm.core.grid import Grid
 from swarm.core.memo import keep
@@ -52,7 +53,8 @@ class BeliefModel:
     beta: float
     imprint_min_sigma_m: float
     cameras: dict[str, tuple[float, float]]  # uav id -> (fov_rad, range_m)
-    _footprints: dict[tuple[object, ...], np.ndarray] = field(default_factory=dict, compare=False, repr=False)
+    _footprints: OrderedDict[tuple[object, ...], np.ndarray] = field(default_factory=OrderedDict, compare=False, repr=False)
+    _by_record: OrderedDict[ObsRecord, np.ndarray] = field(default_factory=OrderedDict, compare=False, repr=False)  # by identity
     _imprints: dict[tuple[float, float, float], probmap.Imprint] = field(default_factory=dict, compare=False, repr=False)
 
     @classmethod
@@ -82,18 +84,21 @@ class BeliefModel:
         """The record's footprint cells (read-only). A pure function of the
         record's pose and gimbal, memoised: UAVs sharing a model (the
         in-process driver) compute each footprint once."""
+        cells = self._by_record.get(rec)  # in process, every receiver holds the same record object
+        if cells is not None:
+            return cells
         p, g = rec.pose, rec.gimbal
         key = (rec.origin, p.x_m, p.y_m, p.h_m, p.heading_rad, g.pan_rad, g.tilt_rad)
-        cells = self._footprints.pop(key, None)
+        cells = self._footprints.get(key)
         if cells is not None:
-            self._footprints[key] = cells  # the most recently used goes last: evicted last
+            self._footprints.move_to_end(key)  # the most recently used is evicted last
         else:
             fov_rad, range_m = self.cameras[rec.origin]
             cam = CameraPose(p.x_m, p.y_m, p.h_m, p.heading_rad, g.pan_rad, g.tilt_rad)
             cells = footprint_cells(self.grid, cam, fov_rad, range_m)
             cells.setflags(write=False)
             keep(self._footprints, key, cells, max(FOOTPRINT_CACHE, FOOTPRINTS_PER_UAV * len(self.cameras)))
-        return cells
+        return keep(self._by_record, rec, cells, max(FOOTPRINT_CACHE, FOOTPRINTS_PER_UAV * len(self.cameras)))
 
     def imprint(self, q: np.ndarray, centre_xy: tuple[float, float], sigma_m: float) -> None:
         """:func:`probmap.imprint`, its values memoised on (centre, sigma) (oldest out first)."""
@@ -179,8 +184,9 @@ def map_record(model: BeliefModel, q: np.ndarray, rec: ObsRecord, keys: tuple[Im
     """The map half of :meth:`Belief.apply`: the Bayes no-detection update
     over the record's footprint, then the imprints ``keys`` (those
     :func:`track_record` returned for it)."""
-    probmap.bayes_no_detection(q, model.footprint(rec), model.alpha, model.beta)
-    imprint_keys(model, q, keys)
+    kernels.bayes_no_detection(q, model.footprint(rec), model.alpha, model.beta)  # (probmap's, unchecked: q is ours)
+    if keys:
+        imprint_keys(model, q, keys)
 
 
 def imprint_keys(model: BeliefModel, q: np.ndarray, keys: tuple[ImprintKey, ...]) -> None:

@@ -118,11 +118,11 @@ class AgentBrain:
 
     def hear(self, inbox: Sequence[RadioBundle]) -> None:
         """Hand the strategy the bundles delivered (canonical order: sender, step)."""
-        for bundle in sorted(inbox, key=lambda b: (b.sender, b.step)):
-            if bundle.sender != self.id:
-                self.fusion.ingest(bundle)
-                if bundle.step >= self.peer_modes.get(bundle.sender, (-1, bundle.mode))[0]:
-                    self.peer_modes[bundle.sender] = (bundle.step, bundle.mode)
+        heard = [b for b in sorted(inbox, key=lambda b: (b.sender, b.step)) if b.sender != self.id]
+        self.fusion.ingest_all(heard)
+        for bundle in heard:
+            if bundle.step >= self.peer_modes.get(bundle.sender, (-1, bundle.mode))[0]:
+                self.peer_modes[bundle.sender] = (bundle.step, bundle.mode)
 
     def prepare(self, step: int, inbox: Sequence[RadioBundle]) -> None:
         """What :meth:`step` does first, done ahead (the runtime's agents

@@ -8,6 +8,7 @@ records of an origin outside the swarm; and the beliefs stay bit-equal."""
 from __future__ import annotations
 
 import dataclasses
+from collections import OrderedDict
 
 import numpy as np
 import pytest
@@ -24,7 +25,8 @@ CAMERA = MODEL_3.cameras["uav-1"]
 
 def model_for(ids: list[str]):  # type: ignore[no-untyped-def]
     """The test model with a camera for each of ``ids`` and the outsider."""
-    return dataclasses.replace(MODEL_3, cameras={u: CAMERA for u in [*ids, "zz-out"]}, _footprints={}, _imprints={})
+    cameras = {u: CAMERA for u in [*ids, "zz-out"]}
+    return dataclasses.replace(MODEL_3, cameras=cameras, _footprints=OrderedDict(), _by_record=OrderedDict(), _imprints={})
 
 
 def swarm_records(ids: list[str], n_steps: int, seed: int) -> dict[str, list[ObsRecord]]:

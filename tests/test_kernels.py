@@ -134,3 +134,49 @@ def test_a_mission_on_the_numpy_kernels_gives_the_compiled_ones_bits(monkeypatch
     on_numpy = rows_and_summary()
     assert on_numpy == compiled and len(compiled[0]) == 1000
     assert compiled[1]["metrics"]["tracked_fraction_mean"] > 0  # the tracker ran
+
+
+@pytest.mark.parametrize("impl", IMPLS)
+def test_the_footprint_window_is_the_cells_whose_centres_the_camera_sees(impl: str) -> None:
+    """On random poses (tilted, panned, near the map's edges, on cell
+    boundaries), the kernel's cells are exactly those ``camera.seen`` says
+    of every cell centre of the map, in order."""
+    from swarm.core import camera
+
+    grid = Grid((600.0, 400.0), 20.0)
+    cx, cy = np.meshgrid(grid.centres_x, grid.centres_y)
+    centres = np.column_stack([cx.ravel(), cy.ravel()])
+    rng = np.random.default_rng(11)
+    sizes = []
+    for i in range(300):
+        pose = camera.CameraPose(float(rng.uniform(-50, 650)), float(rng.uniform(-50, 450)), float(rng.uniform(40, 300)),
+                                 float(rng.uniform(-4, 4)), float(rng.uniform(-3, 3)) if i % 2 else 0.0,
+                                 float(rng.uniform(0, 1.3)) if i % 3 else 0.0)
+        if i % 5 == 0:  # on cell boundaries, axis-aligned: the ties
+            pose = camera.CameraPose(round(pose.x_m, -1), round(pose.y_m, -1), pose.h_m, 0.0, 0.0, 0.0)
+        fov_rad, range_m = float(rng.uniform(0.3, 1.6)), float(rng.uniform(50, 500))
+        radius = camera.ground_radius_m(pose.h_m, range_m)
+        expected = np.flatnonzero(camera.seen(centres, pose, fov_rad, range_m))
+        if radius <= 0.0:
+            assert expected.size == 0
+            continue
+        sy, sx = grid.window((pose.x_m, pose.y_m), radius)
+        coef = camera._coefficients(pose, fov_rad, range_m)
+        dx, dy = grid.centres_x[sx] - pose.x_m, grid.centres_y[sy] - pose.y_m
+        out = np.full(dx.size * dy.size + 3, -7, dtype=np.intp)
+        n = IMPLS[impl].footprint_window(coef, dx, dy, sy.start * grid.nx + sx.start, grid.nx, out)
+        assert out[:n].tolist() == expected.tolist(), (i, pose)
+        assert (out[n:] == -7).all()  # nothing written past the count
+        sizes.append(n)
+    assert min(sizes) == 0 and max(sizes) > 100  # views off the map and wide ones were both tried
+
+
+@pytest.mark.skipif(not kernels.COMPILED, reason="the compiled kernels are not built (no C compiler)")
+def test_the_footprint_kernel_refuses_an_output_too_small_and_wrong_types() -> None:
+    coef, d = np.zeros((3, 5, 1)), np.zeros(4)
+    with pytest.raises(ValueError, match="room for 16"):
+        kernels._kernels.footprint_window(coef, d, d, 0, 4, np.zeros(15, dtype=np.intp))
+    with pytest.raises(TypeError, match="out: expected"):
+        kernels._kernels.footprint_window(coef, d, d, 0, 4, np.zeros(16, dtype=np.int32))
+    with pytest.raises(TypeError, match="dx: expected"):
+        kernels._kernels.footprint_window(coef, d.astype(np.float32), d, 0, 4, np.zeros(16, dtype=np.intp))

@@ -20,6 +20,7 @@ UAV holding the same records shares (``replay``); None: each UAV's own.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Protocol
 
 from agents.belief import Belief, BeliefModel
@@ -35,6 +36,10 @@ class Fusion(Protocol):
     belief: Belief
 
     def ingest(self, bundle: RadioBundle) -> None: ...
+
+    def ingest_all(self, bundles: Sequence[RadioBundle]) -> None:
+        """:meth:`ingest` of each bundle in turn (a step's inbox, in canonical order)."""
+        ...
 
     def observe(self, step: int, own: ObsRecord) -> list[str]:
         """Move to ``step`` and fold ``own`` in; the ids of confirmed tracks lost."""
@@ -75,6 +80,10 @@ class Broadcast:
             if rec.origin != self.id and (rec.origin, rec.seq) not in self._heard:
                 self._heard.add((rec.origin, rec.seq))
                 self.use(rec)
+
+    def ingest_all(self, bundles: Sequence[RadioBundle]) -> None:
+        for bundle in bundles:
+            self.ingest(bundle)
 
     def use(self, rec: ObsRecord) -> None:
         """What a heard record does to the belief."""

@@ -113,14 +113,37 @@ class PeerBook:
             cols = self.columns(digest.origins)  # the origins are distinct (Digest)
             row = self.W[p]
             row[cols] = np.maximum(row[cols], digest.seqs)
-        has = self.has.get(sender)
-        if has:
-            row = self.W[p]
-            covered = {k for k in has if k[1] <= row[self.ix[k[0]]]}
-            if covered:
-                has -= covered
-                for k in covered:
-                    self._unhold(k, sender)
+        if self.has.get(sender):
+            self._covered(sender)
+
+    def hear_all(self, heard: Sequence[tuple[str, int, Digest]]) -> None:
+        """:meth:`hear` of each (sender, step, digest), the senders distinct:
+        the same state, with one array operation per digest layout (a swarm's
+        bundles mostly share one) instead of one per bundle."""
+        rows = np.array([self.index(sender) for sender, _, _ in heard], dtype=np.intp)
+        steps = np.array([step for _, step, _ in heard], dtype=np.int64)
+        newer = steps > np.where(self.is_heard[rows], self.heard[rows], -1)
+        self.heard[rows[newer]], self.is_heard[rows[newer]] = steps[newer], True
+        self.known[rows] = self.member[rows] = True
+        layouts: dict[tuple[str, ...], list[int]] = {}
+        for i, (_, _, digest) in enumerate(heard):
+            if digest:
+                layouts.setdefault(digest.origins, []).append(i)
+        for origins, at in layouts.items():
+            block = np.ix_(rows[at], self.columns(origins))
+            self.W[block] = np.maximum(self.W[block], np.stack([heard[i][2].seqs for i in at]))
+        for sender, _, _ in heard:
+            if self.has.get(sender):
+                self._covered(sender)
+
+    def _covered(self, sender: str) -> None:
+        """Forget the records ``sender`` sent that its watermarks now cover."""
+        has, row = self.has[sender], self.W[self.ix[sender]]
+        covered = {k for k in has if k[1] <= row[self.ix[k[0]]]}
+        if covered:
+            has -= covered
+            for k in covered:
+                self._unhold(k, sender)
 
     def sent_by(self, sender: str, rec: ObsRecord, stored: bool, step: int) -> None:
         """``sender``'s bundle of ``step`` carried ``rec`` (``stored``: this UAV holds it now)."""

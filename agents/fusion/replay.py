@@ -146,6 +146,7 @@ reach a result goes over sorted keys.
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Iterable, Sequence
 
 import numpy as np
@@ -250,6 +251,23 @@ class Replay:
         for rec in bundle.records:
             self._add(rec)
             self.book.sent_by(bundle.sender, rec, order(rec) in self.store.records, bundle.step)
+
+    def ingest_all(self, bundles: Sequence[RadioBundle]) -> None:
+        """:meth:`ingest` of each bundle in turn, with the same result; the
+        digests merged at once when the senders are distinct (a step's inbox):
+        a sender's digest is read only by its own records' bookkeeping."""
+        mine = [b for b in bundles if b.sender != self.id]
+        if self._floor_until >= self._done or len({b.sender for b in mine}) < len(mine):
+            for bundle in mine:
+                self.ingest(bundle)
+            return
+        self.book.hear_all([(b.sender, b.step, b.digest) for b in mine])
+        held, sent_by = self.store.records, self.book.sent_by
+        for bundle in mine:
+            self._note_pose(bundle.sender, bundle.step, bundle.pose)
+            for rec in bundle.records:
+                self._add(rec)
+                sent_by(bundle.sender, rec, (rec.origin, rec.seq) in held, bundle.step)
 
     def observe(self, step: int, own: ObsRecord) -> list[str]:
         if own.origin != self.id or own.step != step:
@@ -417,8 +435,8 @@ class Replay:
             return True
         if len(rec.detections):
             return False
-        at = next(i for i, r in enumerate(same) if r is rec)
-        return all(len(r.detections) == 0 for r in same[at + 1 : -1])
+        at = bisect.bisect_right(same, order(rec), key=order)  # (origin, seq) is unique in a step: rec is at - 1
+        return all(len(r.detections) == 0 for r in same[at:-1])
 
     def _append(self, rec: ObsRecord) -> None:
         """A record of the last step folded that the fold may apply now

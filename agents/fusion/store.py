@@ -31,7 +31,6 @@ class RecordStore:
     def __init__(self) -> None:
         self.records: dict[Key, ObsRecord] = {}
         self.by_step: dict[int, list[ObsRecord]] = {}  # each list sorted by (origin, seq)
-        self.keys: list[tuple[int, str, int]] = []  # (step, origin, seq) of every record stored, sorted
         self.seqs: dict[str, list[int]] = {}  # origin -> seqs stored, sorted
         self.wm: dict[str, int] = {}  # origin -> highest contiguous seq held
         self.above: dict[str, set[int]] = {}  # origin -> seqs held above wm + 1
@@ -49,39 +48,35 @@ class RecordStore:
 
     def put(self, rec: ObsRecord) -> None:
         """Store ``rec``, which :meth:`holds` says is new."""
-        origin = rec.origin
+        origin, seq, step = rec.origin, rec.seq, rec.step
         if origin not in self._at:
             self._new_origin(origin)
         wm = self.wm[origin]
-        above = self.above[origin]
-        if rec.seq == wm + 1:
+        if seq == wm + 1:
+            above = self.above[origin]
             wm += 1
-            while wm + 1 in above:
+            while above and wm + 1 in above:
                 above.remove(wm + 1)
                 wm += 1
             self.wm[origin] = wm
             self._wm_arr[self._at[origin]] = wm
         else:
-            above.add(rec.seq)
-        self.newest[origin] = max(self.newest.get(origin, rec.step), rec.step)
-        self.records[(origin, rec.seq)] = rec
-        same = self.by_step.get(rec.step)
+            self.above[origin].add(seq)
+        if step > self.newest.get(origin, step - 1):
+            self.newest[origin] = step
+        self.records[(origin, seq)] = rec
+        same = self.by_step.get(step)
         if same is None:
-            self.by_step[rec.step] = [rec]
-        elif (same[-1].origin, same[-1].seq) < (origin, rec.seq):
-            same.append(rec)  # the usual case: arrivals in the fold's order
+            self.by_step[step] = [rec]
+        elif (same[-1].origin, same[-1].seq) < (origin, seq):
+            same.append(rec)  # arrivals in the fold's order
         else:
             bisect.insort(same, rec, key=order)
-        entry = (rec.step, origin, rec.seq)
-        if not self.keys or self.keys[-1] < entry:
-            self.keys.append(entry)
-        else:
-            bisect.insort(self.keys, entry)
         seqs = self.seqs.setdefault(origin, [])
-        if not seqs or seqs[-1] < rec.seq:
-            seqs.append(rec.seq)
+        if not seqs or seqs[-1] < seq:
+            seqs.append(seq)
         else:
-            bisect.insort(seqs, rec.seq)
+            bisect.insort(seqs, seq)
 
     def adopt(self, digest: Digest) -> None:
         """Count as held (as if compacted away) every record a peer's digest
@@ -161,14 +156,14 @@ class RecordStore:
 
     def drop_through(self, s0: int) -> list[Key]:
         """Drop every record of a step <= ``s0``; their keys."""
-        cut = bisect.bisect_right(self.keys, (s0, "\U0010ffff", 1 << 62))
-        dropped = [(origin, seq) for _step, origin, seq in self.keys[:cut]]
-        for step, origin, seq in self.keys[:cut]:
-            del self.records[(origin, seq)]
-            self.by_step.pop(step, None)
-            if seq > self.last_dropped.get(origin, (-1, -1))[0]:
-                self.last_dropped[origin] = (seq, step)
-        del self.keys[:cut]
+        dropped: list[Key] = []
+        for step in sorted(s for s in self.by_step if s <= s0):
+            for rec in self.by_step.pop(step):
+                origin, seq = rec.origin, rec.seq
+                dropped.append((origin, seq))
+                del self.records[(origin, seq)]
+                if seq > self.last_dropped.get(origin, (-1, -1))[0]:
+                    self.last_dropped[origin] = (seq, step)
         for origin, seqs in self.seqs.items():
             seqs[:] = [q for q in seqs if (origin, q) in self.records]
         return dropped

@@ -342,11 +342,60 @@ kf_update(PyObject *self, PyObject *args)
     Py_RETURN_TRUE;
 }
 
+/* footprint_window(coef, dx, dy, base, nx, out) -> n: the flat indices
+ * base + iy * nx + ix (iy over dy, ix over dx, in that order) of the window
+ * cells whose offsets (dx[ix], dy[iy]) pass all five tests L <= R of
+ * camera._terms: L = coef[0][c] * dx (c < 4), dx * dx; R = coef[1][c] * dy
+ * + coef[2][c], with R's fifth (dy * dy) * coef[1][4] + coef[2][4]. Writes
+ * them into out (intp, room for len(dx) * len(dy)); returns their count. */
+static PyObject *
+footprint_window(PyObject *self, PyObject *args)
+{
+    PyObject *o[4];
+    Py_ssize_t base, nx;
+    Py_buffer b[4];
+    if (!PyArg_ParseTuple(args, "OOOnnO", &o[0], &o[1], &o[2], &base, &nx, &o[3]))
+        return NULL;
+    const char *names[4] = {"coef", "dx", "dy", "out"};
+    for (int i = 0; i < 4; i++) {
+        int ok = i < 3 ? get_buffer(o[i], &b[i], 0, 'd', 8, names[i])
+                       : get_buffer(o[i], &b[i], 1, 'n', (Py_ssize_t)sizeof(Py_ssize_t), names[i]);
+        if (ok != 0) {
+            release_all(b, i);
+            return NULL;
+        }
+    }
+    Py_ssize_t mx = b[1].len / 8, my = b[2].len / 8;
+    if (b[0].len != 15 * 8 || b[3].len / (Py_ssize_t)sizeof(Py_ssize_t) < mx * my) {
+        release_all(b, 4);
+        return PyErr_Format(PyExc_ValueError, "coef: expected 15 values; out: expected room for %zd", mx * my);
+    }
+    const double *c = (const double *)b[0].buf, *dx = (const double *)b[1].buf, *dy = (const double *)b[2].buf;
+    Py_ssize_t *out = (Py_ssize_t *)b[3].buf;
+    Py_ssize_t n = 0;
+    for (Py_ssize_t iy = 0; iy < my; iy++) {
+        double y = dy[iy], r[5];
+        for (int k = 0; k < 4; k++)
+            r[k] = c[5 + k] * y + c[10 + k];
+        double yy = y * y;
+        yy = yy * c[9];
+        r[4] = yy + c[14];
+        for (Py_ssize_t ix = 0; ix < mx; ix++) {
+            double x = dx[ix];
+            if (c[0] * x <= r[0] && c[1] * x <= r[1] && c[2] * x <= r[2] && c[3] * x <= r[3] && x * x <= r[4])
+                out[n++] = base + iy * nx + ix;
+        }
+    }
+    release_all(b, 4);
+    return PyLong_FromSsize_t(n);
+}
+
 static PyMethodDef methods[] = {
     {"law_b", law_b, METH_VARARGS, "law_b(q, p): eq. 14.5 in place"},
     {"bayes_no_detection", bayes_no_detection, METH_VARARGS, "bayes_no_detection(q, idx, alpha, beta) in place"},
     {"imprint_exponent", imprint_exponent, METH_VARARGS, "imprint_exponent(cy, cx, y0, x0, r2, two_s2, v, inside)"},
     {"imprint_rescale", imprint_rescale, METH_VARARGS, "imprint_rescale(g, g_rim) in place"},
+    {"footprint_window", footprint_window, METH_VARARGS, "footprint_window(coef, dx, dy, base, nx, out) -> n"},
     {"kf_predict", kf_predict, METH_VARARGS, "kf_predict(F, Q, x, P, x_out, P_out)"},
     {"kf_update", kf_update, METH_VARARGS, "kf_update(H, R, x, P, z, x_out, P_out) -> bool"},
     {NULL, NULL, 0, NULL},

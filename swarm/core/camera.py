@@ -24,6 +24,7 @@ from typing import cast
 
 import numpy as np
 
+from . import kernels
 from .grid import Grid
 
 _EPS_M = 1e-6  # slack, in metres, when testing candidate polygon vertices
@@ -69,30 +70,12 @@ def _faces(pose: CameraPose, fov_rad: float) -> list[tuple[float, float, float]]
 
 
 def _coefficients(pose: CameraPose, fov_rad: float, range_m: float) -> np.ndarray:
-    """(3, 5, 1): per condition of ``L(dx) <= R(dy)`` (see _terms), the factor
+    """(3, 5, 1): per condition of ``L(dx) <= R(dy)`` (see ``kernels.footprint_terms``), the factor
     of dx in L, the factor of dy in R and the constant in R."""
     g2 = range_m * range_m - pose.h_m * pose.h_m  # ground radius squared
     (a0, b0, c0), (a1, b1, c1), (a2, b2, c2), (a3, b3, c3) = _faces(pose, fov_rad)
     flat = [-a0, -a1, -a2, -a3, 1.0, b0, b1, b2, b3, -1.0, c0, c1, c2, c3, g2]
     return np.array(flat).reshape(3, 5, 1)
-
-
-def _terms(coef: np.ndarray, dx: np.ndarray, dy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The seen test split as ``L(dx) <= R(dy)``, one row per condition: the
-    four faces, ``-A dx <= B dy + C``, and the range, ``dx^2 <= g^2 - dy^2``
-    (g the ground radius: ``|d| <= range``), whose factors are 1 and -1 on
-    dx^2 and dy^2. Shapes (5, len(dx)) and (5, len(dy)). Whether compared
-    elementwise (``seen``) or as an outer comparison (``footprint_cells``),
-    the float operations are the same, so both give the same bits."""
-    lhs = np.empty((5, dx.size))
-    np.multiply(coef[0, :4], dx, out=lhs[:4])
-    np.multiply(dx, dx, out=lhs[4])  # times coef[0, 4] = 1
-    rhs = np.empty((5, dy.size))
-    np.multiply(coef[1, :4], dy, out=rhs[:4])
-    np.multiply(dy, dy, out=rhs[4])
-    np.multiply(rhs[4], coef[1, 4], out=rhs[4])
-    np.add(rhs, coef[2], out=rhs)
-    return lhs, rhs
 
 
 def seen(
@@ -102,7 +85,7 @@ def seen(
     (inside the view pyramid and within ``range_m`` of the camera)."""
     p = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
     coef = _coefficients(pose, fov_rad, range_m)
-    lhs, rhs = _terms(coef, p[:, 0] - pose.x_m, p[:, 1] - pose.y_m)
+    lhs, rhs = kernels.footprint_terms(coef, p[:, 0] - pose.x_m, p[:, 1] - pose.y_m)
     return cast(np.ndarray, np.logical_and.reduce(lhs <= rhs, axis=0))
 
 
@@ -112,17 +95,15 @@ def footprint_cells(
     """Sorted int64 flat indices of the cells whose centre is seen.
 
     Only the cells of ``grid.window`` around the camera's ground point, with
-    the ground radius, are evaluated; each condition is separable in
-    (dx, dy), so it is one outer comparison over the window."""
+    the ground radius, are evaluated, in one compiled pass
+    (``kernels.footprint_window``: the same float operations as ``seen``)."""
     radius = ground_radius_m(pose.h_m, range_m)
     if radius <= 0.0:
         return np.empty(0, dtype=np.int64)
     sy, sx = grid.window((pose.x_m, pose.y_m), radius)
     coef = _coefficients(pose, fov_rad, range_m)
-    lhs, rhs = _terms(coef, grid.centres_x[sx] - pose.x_m, grid.centres_y[sy] - pose.y_m)
-    rows = np.zeros((sy.stop - sy.start, grid.nx), dtype=bool)  # full rows: flat index = iy * nx + ix
-    np.logical_and.reduce(lhs[:, None, :] <= rhs[:, :, None], axis=0, out=rows[:, sx])
-    return cast(np.ndarray, (rows.reshape(-1).nonzero()[0] + sy.start * grid.nx).astype(np.int64, copy=False))
+    dx, dy = grid.centres_x[sx] - pose.x_m, grid.centres_y[sy] - pose.y_m
+    return kernels.footprint_indices(coef, dx, dy, sy.start * grid.nx + sx.start, grid.nx)
 
 
 def look_angles(

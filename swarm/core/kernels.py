@@ -78,9 +78,48 @@ def _imprint_rescale(g: np.ndarray, g_rim: float) -> None:
     np.minimum(g, 1.0, out=g)
 
 
+def footprint_terms(coef: np.ndarray, dx: np.ndarray, dy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The camera's seen test (``swarm.core.camera``) split as ``L(dx) <=
+    R(dy)``, one row per condition: the four faces, ``-A dx <= B dy + C``,
+    and the range, ``dx^2 <= g^2 - dy^2`` (g the ground radius), whose
+    factors are 1 and -1 on dx^2 and dy^2; ``coef`` holds the factors,
+    shape (3, 5, 1). Shapes (5, len(dx)) and (5, len(dy)). Compared
+    elementwise (``camera.seen``) or as an outer comparison (the
+    footprint's window), the float operations are the same, so both give
+    the same bits."""
+    lhs = np.empty((5, dx.size))
+    np.multiply(coef[0, :4], dx, out=lhs[:4])
+    np.multiply(dx, dx, out=lhs[4])  # times coef[0, 4] = 1
+    rhs = np.empty((5, dy.size))
+    np.multiply(coef[1, :4], dy, out=rhs[:4])
+    np.multiply(dy, dy, out=rhs[4])
+    np.multiply(rhs[4], coef[1, 4], out=rhs[4])
+    np.add(rhs, coef[2], out=rhs)
+    return lhs, rhs
+
+
+def _footprint_window(coef: np.ndarray, dx: np.ndarray, dy: np.ndarray, base: int, nx: int, out: np.ndarray) -> int:
+    """The window cells (``dy`` rows x ``dx`` columns of offsets from the
+    camera) that pass every test of :func:`footprint_terms`: their flat
+    indices ``base + iy * nx + ix``, sorted, into ``out``; returns how many."""
+    lhs, rhs = footprint_terms(coef, dx, dy)
+    iy, ix = np.logical_and.reduce(lhs[:, None, :] <= rhs[:, :, None], axis=0).nonzero()
+    n = int(iy.size)
+    out[:n] = base + iy * nx + ix
+    return n
+
+
+def footprint_indices(coef: np.ndarray, dx: np.ndarray, dy: np.ndarray, base: int, nx: int) -> np.ndarray:
+    """:func:`footprint_window`'s indices as a new intp array."""
+    out = np.empty(dx.size * dy.size, dtype=np.intp)
+    return out[: footprint_window(coef, dx, dy, base, nx, out)].copy()
+
+
 NUMPY = {"law_b": _law_b, "bayes_no_detection": _bayes_no_detection,
-         "imprint_exponent": _imprint_exponent, "imprint_rescale": _imprint_rescale}  # for the tests
+         "imprint_exponent": _imprint_exponent, "imprint_rescale": _imprint_rescale,
+         "footprint_window": _footprint_window}  # for the tests
 law_b = _kernels.law_b if _kernels is not None else _law_b
 bayes_no_detection = _kernels.bayes_no_detection if _kernels is not None else _bayes_no_detection
 imprint_exponent = _kernels.imprint_exponent if _kernels is not None else _imprint_exponent
 imprint_rescale = _kernels.imprint_rescale if _kernels is not None else _imprint_rescale
+footprint_window = _kernels.footprint_window if _kernels is not None else _footprint_window

@@ -5,6 +5,7 @@ put back) evicts the least recently used one instead."""
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from typing import TypeVar
 
 K = TypeVar("K")
@@ -13,8 +14,13 @@ V = TypeVar("V")
 
 def keep(table: dict[K, V], key: K, value: V, limit: int) -> V:
     """Store ``value`` under ``key``, first dropping the oldest entry if
-    ``table`` holds ``limit`` already; returns ``value``."""
+    ``table`` holds ``limit`` already; returns ``value``. An ``OrderedDict``
+    drops it in constant time (a plain dict's first entry is found past the
+    slots its earlier evictions left: thousands in a big swarm's tables)."""
     if len(table) >= limit:
-        del table[next(iter(table))]
+        if isinstance(table, OrderedDict):
+            table.popitem(last=False)
+        else:
+            del table[next(iter(table))]
     table[key] = value
     return value

@@ -43,12 +43,14 @@ class NetemRadio:
         bundle: RadioBundle,
         receivers: Mapping[str, tuple[float, float]],
         sent_wall_s: float | None = None,
+        size_bytes: int | None = None,
     ) -> int:
         """File ``bundle`` (sent at ``step``) for each receiver netem lets it
         reach; with ``sent_wall_s`` (realtime) it is due at that wall time plus
         the latency, else ``steps_for(latency)`` steps later. Returns the
-        bundle's size in bytes."""
-        size = bundle_size_bytes(bundle)
+        bundle's size in bytes: ``size_bytes`` if given (a receiver that has
+        the payload, ``wire.radio_size``), else encoded again."""
+        size = bundle_size_bytes(bundle) if size_bytes is None else size_bytes
         t_s = step * self.dt_s
         for r in sorted(receivers):
             if r == bundle.sender:

@@ -156,6 +156,17 @@ def encode_radio(b: RadioBundle, sent_wall_s: float = 0.0) -> bytes:
     return _pack("radio", body)
 
 
+WALL_STAMP_BYTES = len(msgpack.packb({"w": 1.0})) - len(msgpack.packb({}))  # the "w" entry: key and float64
+
+
+def radio_size(payload_bytes: int, sent_wall_s: float) -> int:
+    """:func:`encode_radio`'s size without the send time (the size netem
+    charges, ``drivers.radio.bundle_size_bytes``), from the length of a
+    payload this encoder wrote with ``sent_wall_s``: what a receiver knows
+    without encoding the bundle again."""
+    return payload_bytes - (WALL_STAMP_BYTES if sent_wall_s else 0)
+
+
 def radio_parts(b: RadioBundle) -> tuple[int, int, int, int]:
     """Bytes of a bundle's parts as :func:`encode_radio` writes them (keys
     included): its own records, relayed records, digest and map cells (the

@@ -148,7 +148,7 @@ class Agent:
         self.brain = AgentBrain(sc, uav_id, model)
         self.radio = NetemRadio(netem_config(sc), sc.mission.dt_s)
         self.poses: dict[int, tuple[float, float]] = {}  # own position per step: netem's range test
-        self.unfiled: list[tuple[RadioBundle, float]] = []  # bundles heard before own pose of their step
+        self.unfiled: list[tuple[RadioBundle, float, int]] = []  # (bundle, sent, size) heard before own pose of their step
         self.bad = BadInput(shared=shared)
         self.notify = asyncio.Event()
         self.stop = asyncio.Event()
@@ -215,7 +215,7 @@ class Agent:
             if sent_wall_s > 0:
                 self.latency.add(max(0.0, now - sent_wall_s))
             self.held[bundle.sender] = bundle.step
-            self.unfiled.append((bundle, sent_wall_s))
+            self.unfiled.append((bundle, sent_wall_s, wire.radio_size(len(s.payload), sent_wall_s)))
         self._file()
 
     def _stop_if_left(self) -> None:
@@ -257,14 +257,14 @@ class Agent:
     def _file(self) -> None:
         """Hand heard bundles to netem once this UAV's own position at their step is known."""
         waiting = []
-        for bundle, sent_wall_s in self.unfiled:
+        for bundle, sent_wall_s, size in self.unfiled:
             xy = self.poses.get(bundle.step)
             if xy is None:
                 if self.step < 0 or bundle.step > self.step:  # its step is still to come here
-                    waiting.append((bundle, sent_wall_s))
+                    waiting.append((bundle, sent_wall_s, size))
                 continue  # else not for this UAV: it was not in the world at that step (it joined, or froze)
             wall = sent_wall_s if self.mode == "realtime" else None
-            self.radio.send(bundle.step, bundle, {self.id: xy}, wall)
+            self.radio.send(bundle.step, bundle, {self.id: xy}, wall, size)
         self.unfiled = waiting
 
     def _next_obs(self) -> ObsMessage | None:
