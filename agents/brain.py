@@ -49,6 +49,7 @@ from swarm.core.tracker import Track
 from swarm.protocol.records import Command, Gimbal, Pose, RadioBundle, own_record
 
 PEER_TIMEOUT_S = 5.0
+XY = tuple[float, float]
 # replay: a UAV with a record held this recent counts in the assignment. CHOICE,
 # from the study (experiments/REPORT.md): with 5 s, under an 800 m radio range
 # a peer out of reach for a while counted as gone, and UAVs flew after groups
@@ -101,6 +102,7 @@ class AgentBrain:
         self.aim = Aim()
         self.lost: list[tuple[int, str]] = []
         self.assignment: dict[str, tuple[str, ...]] = {}  # UAV id -> track ids of its group, this step
+        self._known: list[tuple[str, int, Pose]] = []  # (id, step, pose) of each peer, newest known, this step
         self.liar = Liar(scenario, uav_id)  # a [[faults]] byzantine entry makes it lie from its step on
 
     # --- the step ----------------------------------------------------------
@@ -112,7 +114,8 @@ class AgentBrain:
         self.hear(inbox)
         own = own_record(self.id, step, pose, gimbal, detections, seq)
         self.lost += [(step, tid) for tid in self.fusion.observe(step, own)]
-        self.search.note(step, [(self.id, step, own.pose), *self._peers()])
+        self._known = self._peers()  # the poses move only with the radio and the fold: once a step
+        self.search.note(step, [(self.id, step, own.pose), *self._known])
         command = self._decide(step, pose, own.detections)
         return command, self.liar.lie(step, self.fusion.outgoing(step, own.pose, self.mode))
 
@@ -143,19 +146,19 @@ class AgentBrain:
     def _peers(self) -> list[tuple[str, int, Pose]]:
         return [(uid, k, p) for uid, (k, p) in sorted(self.fusion.poses().items()) if uid != self.id]
 
-    def _live_uavs(self, step: int, pose: Pose) -> list[tuple[str, np.ndarray]]:
+    def _live_uavs(self, step: int, pose: Pose) -> list[tuple[str, XY]]:
         timeout = int(round(PEER_TIMEOUT_S / self.sc.mission.dt_s))
-        live = [(uid, p.xy) for uid, k, p in self._peers() if step - k <= timeout]
-        return sorted(live + [(self.id, pose.xy)], key=lambda item: item[0])
+        live = [(uid, (p.x_m, p.y_m)) for uid, k, p in self._known if step - k <= timeout]
+        return sorted(live + [(self.id, (pose.x_m, pose.y_m))], key=lambda item: item[0])
 
-    def _view(self, step: int, pose: Pose) -> tuple[list[Track], list[tuple[str, np.ndarray]]]:
+    def _view(self, step: int, pose: Pose) -> tuple[list[Track], list[tuple[str, XY]]]:
         """The confirmed tracks and live UAVs (sorted, with positions) that
         the assignment is computed from: the strategy's shared view if it has
         one (``replay``), else this UAV's own tracks and newest poses."""
         shared = self.fusion.shared_view(step, int(round(SHARED_VIEW_TIMEOUT_S / self.sc.mission.dt_s)))
         if shared is not None:
             tracks, uavs = shared
-            return tracks, [(uid, p.xy) for uid, p in uavs]
+            return tracks, [(uid, (p.x_m, p.y_m)) for uid, p in uavs]
         return self.confirmed_tracks(), self._live_uavs(step, pose)
 
     def _decide(self, step: int, pose: Pose, detections: np.ndarray) -> Command:
@@ -205,11 +208,12 @@ class AgentBrain:
     def _peer_view(self, step: int) -> Peers:
         """Every peer's newest position; those heard searching within ``PEER_TIMEOUT_S``."""
         timeout = int(round(PEER_TIMEOUT_S / self.sc.mission.dt_s))
-        peers = self._peers()
+        peers, modes = self._known, self.peer_modes
         searching = [(uid, p) for uid, k, p in peers if step - k <= timeout
-                     and self.peer_modes.get(uid, (k, "global_search"))[1] != "target_tracking"]
+                     and modes.get(uid, (k, "global_search"))[1] != "target_tracking"]
         positions = np.array([(p.x_m, p.y_m) for _, _, p in peers], dtype=float).reshape(-1, 2)
-        return Peers(positions, [p.xy for _, p in searching], frozenset(u for u, _ in searching), tuple(searching))
+        xy = np.array([(p.x_m, p.y_m) for _, p in searching], dtype=float).reshape(-1, 2)
+        return Peers(positions, xy, frozenset(u for u, _ in searching), tuple(searching))
 
     def _track(self, step: int, pose: Pose, members: list[Track]) -> Command:
         if len(members) == 1:  # the mean of one row is the row, bit for bit

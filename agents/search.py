@@ -44,7 +44,7 @@ class Peers:
     """What a UAV knows of the others: newest positions, and which of them search."""
 
     positions: np.ndarray  # (n, 2): every peer's newest known position
-    searching: list[np.ndarray]  # those last heard searching (not tracking), recently
+    searching: np.ndarray  # (m, 2): those last heard searching (not tracking), recently
     searching_ids: frozenset[str] = frozenset()  # their ids
     searching_poses: tuple[tuple[str, Pose], ...] = ()  # (id, newest pose) of each, ids sorted
 
@@ -361,9 +361,9 @@ class Coverage:
         (what it flies over next is its to see: the tie-break of two UAVs at
         one point)."""
         count = np.zeros(px.shape, dtype=np.int64)
-        if peers.searching:
+        if len(peers.searching):
             own = np.hypot(px - xy[0], py - xy[1])
-            others = np.array(peers.searching)
+            others = np.asarray(peers.searching, dtype=float).reshape(-1, 2)
             d = np.hypot(px[None] - others[:, 0, None, None], py[None] - others[:, 1, None, None])
             count += (d < own[None]).sum(axis=0)
         for uid, p in peers.searching_poses:

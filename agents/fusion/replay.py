@@ -146,7 +146,6 @@ reach a result goes over sorted keys.
 
 from __future__ import annotations
 
-import bisect
 from collections.abc import Iterable, Sequence
 
 import numpy as np
@@ -430,13 +429,12 @@ class Replay:
         the records of its step that sort after it, with the fold's bits: it
         sorts last, or neither it nor any of those but the last carries a
         detection (:meth:`Belief.apply_before_last`)."""
-        same = self.store.by_step[rec.step]
-        if same[-1] is rec:
+        last = self.store.by_step[rec.step][-1]
+        if last is rec:
             return True
         if len(rec.detections):
             return False
-        at = bisect.bisect_right(same, order(rec), key=order)  # (origin, seq) is unique in a step: rec is at - 1
-        return all(len(r.detections) == 0 for r in same[at:-1])
+        return self.store.seeing_after(rec) == (1 if len(last.detections) else 0)  # none but the last's
 
     def _append(self, rec: ObsRecord) -> None:
         """A record of the last step folded that the fold may apply now

@@ -31,6 +31,7 @@ class RecordStore:
     def __init__(self) -> None:
         self.records: dict[Key, ObsRecord] = {}
         self.by_step: dict[int, list[ObsRecord]] = {}  # each list sorted by (origin, seq)
+        self.seeing: dict[int, list[Key]] = {}  # per step, (origin, seq) of its records with detections, sorted
         self.seqs: dict[str, list[int]] = {}  # origin -> seqs stored, sorted
         self.wm: dict[str, int] = {}  # origin -> highest contiguous seq held
         self.above: dict[str, set[int]] = {}  # origin -> seqs held above wm + 1
@@ -72,6 +73,8 @@ class RecordStore:
             same.append(rec)  # arrivals in the fold's order
         else:
             bisect.insort(same, rec, key=order)
+        if len(rec.detections):
+            bisect.insort(self.seeing.setdefault(step, []), (origin, seq))
         seqs = self.seqs.setdefault(origin, [])
         if not seqs or seqs[-1] < seq:
             seqs.append(seq)
@@ -138,6 +141,11 @@ class RecordStore:
         held |= {(o, s) for o, seqs in self.above.items() for s in seqs}
         return frozenset(held)
 
+    def seeing_after(self, rec: ObsRecord) -> int:
+        """How many records of ``rec``'s step with detections sort after it."""
+        keys = self.seeing.get(rec.step, ())
+        return len(keys) - bisect.bisect_right(keys, (rec.origin, rec.seq)) if keys else 0
+
     def step_of(self, origin: str, seq: int) -> int | None:
         """The step of ``origin``'s record ``seq``, if stored or the newest compacted away."""
         rec = self.records.get((origin, seq))
@@ -158,6 +166,7 @@ class RecordStore:
         """Drop every record of a step <= ``s0``; their keys."""
         dropped: list[Key] = []
         for step in sorted(s for s in self.by_step if s <= s0):
+            self.seeing.pop(step, None)
             for rec in self.by_step.pop(step):
                 origin, seq = rec.origin, rec.seq
                 dropped.append((origin, seq))

@@ -3,8 +3,9 @@
 Zenoh calls our handlers on its own threads. A handler does one thing: hand
 the sample to the event loop with ``loop.call_soon_threadsafe`` into the
 subscription's bounded queue (see :class:`swarm.bus.Subscription`), if the
-subscription's admission filter, called first on that thread, keeps it; it
-never blocks and never calls Zenoh. Publishers are declared once per key, reliable
+subscription's admission filter, called first on that thread, keeps it
+(batched: one wake-up of the loop for a burst); it never blocks and never
+calls Zenoh. Publishers are declared once per key, reliable
 and with ``CongestionControl.BLOCK`` so that lockstep traffic is never
 dropped silently at the sender. Sessions are opened with explicit endpoints
 and multicast scouting off, and always closed (a process that exits with
@@ -16,6 +17,8 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import threading
+from collections import deque
 from typing import Any, Mapping, Sequence
 
 import zenoh
@@ -91,6 +94,9 @@ class ZenohBus(Bus):
         self._declared: list[Any] = []
         self._subs: list[Subscription] = []
         self._tokens: list[_ZenohToken] = []
+        self._arrived: deque[tuple[Subscription, Sample]] = deque()  # handed over, not yet offered
+        self._arm_lock = threading.Lock()
+        self._armed = False  # a drain is scheduled on the loop
 
     @classmethod
     def open(cls, config: zenoh.Config) -> "ZenohBus":
@@ -115,11 +121,28 @@ class ZenohBus(Bus):
         pub.put(payload)
 
     def _handoff(self, sub: Subscription, sample: Sample) -> None:
-        """Runs on a Zenoh thread: hand over to the loop, never block."""
+        """Runs on a Zenoh thread: hand over to the loop, never block. Samples
+        wait in one queue, and the loop is woken once for all that arrive
+        before it drains them (a swarm's step is a burst of a bundle per
+        peer: one wake-up, not one each)."""
+        self._arrived.append((sub, sample))
+        with self._arm_lock:
+            if self._armed:
+                return
+            self._armed = True
         try:
-            self.loop.call_soon_threadsafe(sub.offer, sample)
+            self.loop.call_soon_threadsafe(self._drain)
         except RuntimeError:  # the loop is closed: the process is shutting down
             pass
+
+    def _drain(self) -> None:
+        """On the loop: offer every sample arrived, in arrival order."""
+        with self._arm_lock:
+            self._armed = False  # (before draining: one arriving from now on wakes the loop again)
+        arrived = self._arrived
+        while arrived:
+            sub, sample = arrived.popleft()
+            sub.offer(sample)
 
     def subscribe(
         self,

@@ -101,8 +101,9 @@ def _record(rec: ObsRecord, facts: RunFacts, bundle_step: int) -> None:
 
 
 def _digest(digest: Digest, facts: RunFacts, bundle_step: int) -> None:
-    for origin in digest.origins:
-        _member(facts, origin, "a digest's origin")
+    if not facts.uavs.issuperset(digest.origins):  # (a swarm's digest has an entry per UAV: one C-level pass)
+        for origin in digest.origins:
+            _member(facts, origin, "a digest's origin")
     if len(digest) and int(digest.seqs.max()) > bundle_step:
         raise WireError("ahead", f"a digest holds seq {int(digest.seqs.max())} in a bundle of step {bundle_step}")
 

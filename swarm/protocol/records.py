@@ -77,7 +77,7 @@ class Digest:
         seqs = np.asarray(self.seqs, dtype=np.int64)
         if seqs.shape != (len(self.origins),):
             raise ValueError(f"digest: {len(self.origins)} origins but seqs of shape {seqs.shape}")
-        if any(a >= b for a, b in zip(self.origins, self.origins[1:])):
+        if len(set(self.origins)) < len(self.origins) or list(self.origins) != sorted(self.origins):  # C-level passes
             raise ValueError("digest: origins not strictly increasing")
         if len(seqs) and int(seqs.min()) < -1:
             raise ValueError("digest: a seq below -1")

@@ -381,12 +381,12 @@ def _ddigest(x: Any) -> Digest:
     pairs = _list(x, "digest")
     if not pairs:
         return Digest()
-    if not all(isinstance(d, list) and len(d) == 2 for d in pairs):
+    if set(map(type, pairs)) != {list} or set(map(len, pairs)) != {2}:
         raise WireError("schema", "digest: expected a list of 2")
     origins, seqs = zip(*pairs)
-    if not all(type(o) is str and 0 < len(o) <= 128 for o in origins):
+    if set(map(type, origins)) != {str} or not 0 < min(map(len, origins)) <= max(map(len, origins)) <= 128:
         raise WireError("schema", "origin: expected a short string")
-    if not all(type(n) is int and -1 <= n < 1 << 63 for n in seqs):
+    if set(map(type, seqs)) != {int} or min(seqs) < -1 or max(seqs) >= 1 << 63:
         raise WireError("schema", "seq: expected an integer >= -1")
     try:
         return Digest(origins, np.array(seqs, dtype=np.int64))
