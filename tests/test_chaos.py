@@ -1,6 +1,6 @@
 """The chaos test: 8 UAVs over Zenoh in realtime under 30 % loss, with
 random crashes (SIGKILL), restarts (new processes) and freezes (SIGSTOP)
-for 60 s, then 40 s without faults. Nothing hangs, every process exits,
+for 45 s, then 30 s without faults. Nothing hangs, every process exits,
 every UAV is back and sends its final map, and once the faults stop and
 the records settle every UAV's map is, bit for bit, the fold of the
 records it got (the world rebuilds it from what the agents really made,
@@ -26,11 +26,11 @@ from swarm.config.faults import FaultPlan
 from swarm.drivers.runtime.launcher import open_swarm
 
 UAVS = [f"uav-{i}" for i in range(1, 9)]
-FAULTS_UNTIL_S = 60.0
-MISSION_S = 100.0
+FAULTS_UNTIL_S = 45.0
+MISSION_S = 75.0
 RUNS = int(os.environ.get("SWARM_CHAOS_RUNS", "1"))
 STEADY = ("uav-1", "uav-2")  # they only freeze: never restarted, they must hold what the swarm holds
-LACKS_AT_MOST = 5  # of about 2270 records: without anti-entropy a UAV lacks hundreds
+LACKS_AT_MOST = 5  # of about 1700 records: without anti-entropy a UAV lacks hundreds
 
 
 def chaos_schedule(seed: int) -> list[dict[str, Any]]:

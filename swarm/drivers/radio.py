@@ -36,6 +36,7 @@ class NetemRadio:
         self.dt_s = dt_s
         self._due: dict[str, dict[int, list[RadioBundle]]] = defaultdict(dict)  # receiver -> step due -> bundles
         self._due_wall: list[tuple[float, str, RadioBundle]] = []
+        self._steps_of: dict[float, int] = {}
 
     def send(
         self,
@@ -51,20 +52,30 @@ class NetemRadio:
         bundle's size in bytes: ``size_bytes`` if given (a receiver that has
         the payload, ``wire.radio_size``), else encoded again."""
         size = bundle_size_bytes(bundle) if size_bytes is None else size_bytes
-        t_s = step * self.dt_s
+        t_s, sender, x0, y0 = step * self.dt_s, bundle.sender, bundle.pose.x_m, bundle.pose.y_m
+        decide, due = self.model.decide, self._due
         for r in sorted(receivers):
-            if r == bundle.sender:
+            if r == sender:
                 continue
             x, y = receivers[r]
-            distance_m = math.hypot(bundle.pose.x_m - x, bundle.pose.y_m - y)
-            d = self.model.decide(bundle.sender, r, bundle.step, t_s, size, distance_m)
-            latencies = [d.latency_s, d.duplicate_latency_s][: d.copies] if d.delivered else []
-            for latency_s in latencies:
+            d = decide(sender, r, bundle.step, t_s, size, math.hypot(x0 - x, y0 - y))
+            if not d.delivered:
+                continue
+            for latency_s in (d.latency_s,) if d.copies == 1 else (d.latency_s, d.duplicate_latency_s):
                 if sent_wall_s is None:
-                    self._due[r].setdefault(step + steps_for(latency_s, self.dt_s), []).append(bundle)
+                    due[r].setdefault(step + self._steps(latency_s), []).append(bundle)
                 else:
                     self._due_wall.append((sent_wall_s + latency_s, r, bundle))
         return size
+
+    def _steps(self, latency_s: float) -> int:
+        """``steps_for(latency_s, dt_s)``, memoised (a fixed link's latency repeats every step)."""
+        k = self._steps_of.get(latency_s)
+        if k is None:
+            k = self._steps_of[latency_s] = steps_for(latency_s, self.dt_s)
+            if len(self._steps_of) > 4096:  # random jitter: every latency new; keep the table small
+                self._steps_of.clear()
+        return k
 
     def deliver(self, step: int, receiver: str, now_wall_s: float | None = None) -> list[RadioBundle]:
         """Everything due to ``receiver`` at ``step`` (or by ``now_wall_s``), not
