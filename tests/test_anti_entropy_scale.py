@@ -60,8 +60,12 @@ def run(cls: type, ids: list[str], flying: list[str], n_steps: int, seed: int, b
     for k in range(n_steps):
         for uid in flying:
             f = fusions[uid]
-            for b in channel.deliver(k, uid):
-                f.ingest(b)
+            inbox = channel.deliver(k, uid)
+            if hasattr(f, "ingest_all"):  # the step's inbox at once (duplicates in it: one by one)
+                f.ingest_all(inbox)
+            else:  # the reference: bundle by bundle
+                for b in inbox:
+                    f.ingest(b)
             if k % 7 == 3 and uid == flying[0]:
                 f.ingest(outsider_bundle(k - 1))
             f.observe(k, recs[uid][k])

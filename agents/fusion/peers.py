@@ -71,6 +71,7 @@ class PeerBook:
         self.tries: dict[Key, int] = {}  # how many times this UAV sent it
         self.start: int | None = None  # the step of this UAV's first bundle
         self._cols: dict[tuple[str, ...], np.ndarray] = {}
+        self._spans: dict[tuple[str, ...], slice | np.ndarray] = {}
         for name in self.uav_ids:
             i = self.index(name)  # (before the array: index may grow it)
             self.member[i] = True
@@ -102,6 +103,16 @@ class PeerBook:
             cols = keep(self._cols, origins, np.array([self.index(o) for o in origins], dtype=np.intp), COLUMN_CACHE)
         return cols
 
+    def span(self, origins: tuple[str, ...]) -> slice | np.ndarray:
+        """:meth:`columns`, as a slice when they are the first ones in order (the
+        swarm's ids, indexed first: the usual digest), which indexes without a copy."""
+        got = self._spans.get(origins)
+        if got is None:
+            cols = self.columns(origins)
+            in_order = bool((cols == np.arange(len(cols))).all())
+            got = keep(self._spans, origins, slice(0, len(cols)) if in_order else cols, COLUMN_CACHE)
+        return got
+
     # -- hearing ----------------------------------------------------------------
     def hear(self, sender: str, step: int, digest: Digest) -> None:
         """A bundle of ``sender`` sent at ``step`` with ``digest``."""
@@ -130,7 +141,8 @@ class PeerBook:
             if digest:
                 layouts.setdefault(digest.origins, []).append(i)
         for origins, at in layouts.items():
-            block = np.ix_(rows[at], self.columns(origins))
+            cols = self.span(origins)
+            block = (rows[at], cols) if isinstance(cols, slice) else np.ix_(rows[at], cols)
             self.W[block] = np.maximum(self.W[block], np.stack([heard[i][2].seqs for i in at]))
         for sender, _, _ in heard:
             if self.has.get(sender):
@@ -148,7 +160,7 @@ class PeerBook:
     def sent_by(self, sender: str, rec: ObsRecord, stored: bool, step: int) -> None:
         """``sender``'s bundle of ``step`` carried ``rec`` (``stored``: this UAV holds it now)."""
         key, o = order(rec), self.index(rec.origin)  # (before the array: index may grow it)
-        if rec.seq > self.W[self.ix[sender], o]:
+        if rec.seq > self.W.item(self.ix[sender], o):
             self.has.setdefault(sender, set()).add(key)  # the sender holds what it sends
             self.holders.setdefault(key, set()).add(sender)
         if rec.origin != sender and stored:  # an overheard relay
