@@ -410,42 +410,38 @@ class Replay:
 
     # -- adding a record ------------------------------------------------------
     def _add(self, rec: ObsRecord) -> None:
-        if self.store.holds(rec):
+        store, origin, seq, step = self.store, rec.origin, rec.seq, rec.step
+        if seq <= store.wm.get(origin, -1) or seq in store.above.get(origin, ()):  # (store.holds, inlined: per record)
             self.stats["duplicates"] += 1
             return
-        self._note_pose(rec.origin, rec.step, rec.pose)
-        if self._kept.base is not None and rec.step <= self._kept.base[0]:
+        self._note_pose(origin, step, rec.pose)
+        if self._kept.base is not None and step <= self._kept.base[0]:
             self.stats["stale"] += 1  # cannot be folded any more (see compaction)
             return
-        self.store.put(rec)
-        self.book.index(rec.origin)
-        if rec.step == self._done and self._dirty is None and self._commutes(rec):
-            self._append(rec)
-        elif rec.step <= self._done and (self._dirty is None or rec.step < self._dirty):
-            self._dirty = rec.step
+        store.put(rec)
+        if origin not in self.book.ix:
+            self.book.index(origin)
+        if step == self._done and self._dirty is None and self._append(rec):
+            return
+        if step <= self._done and (self._dirty is None or step < self._dirty):
+            self._dirty = step
 
-    def _commutes(self, rec: ObsRecord) -> bool:
-        """Whether ``rec``, of the last step folded, can be applied now, after
-        the records of its step that sort after it, with the fold's bits: it
-        sorts last, or neither it nor any of those but the last carries a
-        detection (:meth:`Belief.apply_before_last`)."""
+    def _append(self, rec: ObsRecord) -> bool:
+        """Apply ``rec``, of the last step folded, now if the fold would give
+        the same bits: it sorts last, or neither it nor any record after it
+        but the last carries a detection (:meth:`Belief.apply_before_last`).
+        Applied without a rollback; the checkpoints of that step are taken
+        again (lazily: once, before the belief moves on). Whether it was."""
         last = self.store.by_step[rec.step][-1]
         if last is rec:
-            return True
-        if len(rec.detections):
-            return False
-        return self.store.seeing_after(rec) == (1 if len(last.detections) else 0)  # none but the last's
-
-    def _append(self, rec: ObsRecord) -> None:
-        """A record of the last step folded that the fold may apply now
-        (:meth:`_commutes`): applied without a rollback; the checkpoints of
-        that step are taken again (lazily: once, before the belief moves on)."""
-        if self.store.by_step[rec.step][-1] is rec:
             self.belief.apply(self.model, rec)
+        elif not len(rec.detections) and self.store.seeing_after(rec) == (1 if len(last.detections) else 0):
+            self.belief.apply_before_last(self.model, rec)  # no detection after it but the last's
         else:
-            self.belief.apply_before_last(self.model, rec)
+            return False
         self.stats["appended"] += 1
         self._kept.retake_later(self._done)
+        return True
 
     def _note_pose(self, uav: str, step: int, pose: Pose) -> None:
         if step >= self._poses.get(uav, (-1, pose))[0]:
