@@ -135,3 +135,32 @@ def test_orbit_field_converges_to_the_circle() -> None:
         radii.append(float(np.hypot(*pos)))
     assert abs(np.mean(radii) - 200.0) < 5.0
     assert max(abs(r - 200.0) for r in radii) < 15.0
+
+
+def _repulsion_loop(position: np.ndarray, others: np.ndarray, comfort_m: float) -> np.ndarray:
+    """v_UAV as a plain loop: each near UAV's term added to the total in turn."""
+    total = np.zeros(2)
+    for other in others:
+        away = position - other
+        d = float(np.hypot(away[0], away[1]))
+        if d < comfort_m:
+            direction = gd.unit(away) if d > 1e-9 else np.array([1.0, 0.0])
+            total += direction * (1.0 - d / comfort_m)
+    return gd.unit(total)
+
+
+def test_repulsion_has_the_bits_of_a_loop_over_the_near_uavs() -> None:
+    """Random swarms, clustered and spread, with UAVs on top of this one or
+    nearly: the vectorised sum is the loop's, bit for bit."""
+    rng = np.random.default_rng(17)
+    for i in range(3000):
+        n = int(rng.integers(0, 40))
+        me = rng.uniform(0, 2000, 2)
+        others = rng.uniform(0, 2000, (n, 2)) if i % 3 else me + rng.normal(0, 150, (n, 2))
+        if n and i % 7 == 0:
+            others[0] = me
+        if n > 1 and i % 11 == 0:
+            others[1] = me + [1e-10, 0.0]
+        comfort_m = float(rng.choice([100.0, 400.0, 1000.0]))
+        got = gd.repulsion_vector(me, others, comfort_m)
+        assert got.tobytes() == _repulsion_loop(me, others, comfort_m).tobytes(), i

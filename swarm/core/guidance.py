@@ -115,18 +115,23 @@ def goal_vector(
 def repulsion_vector(position: Vec, others: Sequence[Vec] | np.ndarray, comfort_m: float) -> Vec:
     """``v_UAV``: away from the UAVs closer than ``comfort_m``, nearer ones weigh more.
 
-    The distances to every other UAV at once; the near ones (a few, in a
-    swarm of any size) then summed one by one in the order given, so the
-    sum's bits do not depend on how many are far."""
-    total = np.zeros(2)
-    if len(others):
-        away_all = position - np.asarray(others, dtype=float).reshape(-1, 2)
-        d_all = np.hypot(away_all[:, 0], away_all[:, 1])
-        for i in np.flatnonzero(d_all < comfort_m).tolist():
-            d = float(d_all[i])
-            direction = unit(away_all[i]) if d > 1e-9 else np.array([1.0, 0.0])
-            total += direction * (1.0 - d / comfort_m)
-    return unit(total)
+    The distances to every other UAV at once; the near ones' terms then
+    summed one by one from zero in the order given (``np.add.accumulate``:
+    the bits of a loop), so the sum's bits do not depend on how many are far."""
+    if not len(others):
+        return np.zeros(2)
+    away_all = position - np.asarray(others, dtype=float).reshape(-1, 2)
+    d_all = np.hypot(away_all[:, 0], away_all[:, 1])
+    near = np.flatnonzero(d_all < comfort_m)
+    if not near.size:
+        return np.zeros(2)
+    d, away = d_all[near], away_all[near]
+    apart = d > 1e-9  # else straight +x
+    terms = np.empty((near.size + 1, 2))
+    terms[0] = 0.0
+    terms[1:] = np.where(apart[:, None], away / np.where(apart, d, 1.0)[:, None], np.array([1.0, 0.0]))  # unit()
+    terms[1:] *= (1.0 - d / comfort_m)[:, None]
+    return unit(np.add.accumulate(terms, axis=0)[-1])  # summed one by one from zero, in order
 
 
 def containment_vector(
