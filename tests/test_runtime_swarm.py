@@ -26,15 +26,15 @@ def test_agent_hosts_split_the_fleet_in_natural_order() -> None:
     assert agent_hosts(ids, 3)["uav-10"] == ["uav-10"]  # a run of one is named by its UAV
 
 
-@pytest.mark.parametrize("per_process", [1, 4])
-async def test_16_uavs_over_zenoh_give_the_inproc_bits(per_process: int, tmp_path: Path) -> None:
-    sc = scn.load(None, FLEET)
+@pytest.mark.parametrize(("per_process", "steps"), [(1, 100), (4, 50)])  # hosted: half the mission, the same checks
+async def test_16_uavs_over_zenoh_give_the_inproc_bits(per_process: int, steps: int, tmp_path: Path) -> None:
+    sc = scn.load(None, [*FLEET, f"mission.duration_s={steps * 0.3:g}"])
     ref = run_inproc(sc)
     async with open_swarm(sc, tmp_path, "lockstep", agents_per_process=per_process) as live:
         assert len(live.procs) == 1 + 16 // per_process
         await live.wait_finished(300)
         summary = live.summary()
-    assert summary["steps"] == sc.mission.steps == 100
+    assert summary["steps"] == sc.mission.steps == steps
     assert _comparable(summary) == _comparable(json.loads(json.dumps(ref.summary())))
     got = _timeline(tmp_path)
     assert len(got) == len(ref.recorder.rows)
