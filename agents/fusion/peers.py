@@ -116,16 +116,7 @@ class PeerBook:
     # -- hearing ----------------------------------------------------------------
     def hear(self, sender: str, step: int, digest: Digest) -> None:
         """A bundle of ``sender`` sent at ``step`` with ``digest``."""
-        p = self.index(sender)
-        if step > (self.heard[p] if self.is_heard[p] else -1):
-            self.heard[p], self.is_heard[p] = step, True
-        self.known[p] = self.member[p] = True
-        if digest:
-            cols = self.columns(digest.origins)  # the origins are distinct (Digest)
-            row = self.W[p]
-            row[cols] = np.maximum(row[cols], digest.seqs)
-        if self.has.get(sender):
-            self._covered(sender)
+        self.hear_all([(sender, step, digest)])
 
     def hear_all(self, heard: Sequence[tuple[str, int, Digest]]) -> None:
         """:meth:`hear` of each (sender, step, digest), the senders distinct:

@@ -241,15 +241,7 @@ class Replay:
 
     # -- the Fusion contract ----------------------------------------------
     def ingest(self, bundle: RadioBundle) -> None:
-        if bundle.sender == self.id:
-            return
-        if self._floor_until >= self._done:  # a restarted UAV's floor: what its peers hold (the module's docstring)
-            self.store.adopt(bundle.digest)
-        self._note_pose(bundle.sender, bundle.step, bundle.pose)
-        self.book.hear(bundle.sender, bundle.step, bundle.digest)
-        for rec in bundle.records:
-            self._add(rec)
-            self.book.sent_by(bundle.sender, rec, order(rec) in self.store.records, bundle.step)
+        self.ingest_all([bundle])
 
     def ingest_all(self, bundles: Sequence[RadioBundle]) -> None:
         """:meth:`ingest` of each bundle in turn, with the same result; the
@@ -258,15 +250,21 @@ class Replay:
         mine = [b for b in bundles if b.sender != self.id]
         if self._floor_until >= self._done or len({b.sender for b in mine}) < len(mine):
             for bundle in mine:
-                self.ingest(bundle)
+                if self._floor_until >= self._done:  # a restarted UAV's floor: what its peers hold (the module's docstring)
+                    self.store.adopt(bundle.digest)
+                self.book.hear(bundle.sender, bundle.step, bundle.digest)
+                self._take(bundle)
             return
         self.book.hear_all([(b.sender, b.step, b.digest) for b in mine])
-        held, sent_by = self.store.records, self.book.sent_by
         for bundle in mine:
-            self._note_pose(bundle.sender, bundle.step, bundle.pose)
-            for rec in bundle.records:
-                self._add(rec)
-                sent_by(bundle.sender, rec, (rec.origin, rec.seq) in held, bundle.step)
+            self._take(bundle)
+
+    def _take(self, bundle: RadioBundle) -> None:
+        """A heard bundle's pose and records, its digest already heard."""
+        self._note_pose(bundle.sender, bundle.step, bundle.pose)
+        for rec in bundle.records:
+            self._add(rec)
+            self.book.sent_by(bundle.sender, rec, order(rec) in self.store.records, bundle.step)
 
     def observe(self, step: int, own: ObsRecord) -> list[str]:
         if own.origin != self.id or own.step != step:
@@ -410,8 +408,8 @@ class Replay:
 
     # -- adding a record ------------------------------------------------------
     def _add(self, rec: ObsRecord) -> None:
-        store, origin, seq, step = self.store, rec.origin, rec.seq, rec.step
-        if seq <= store.wm.get(origin, -1) or seq in store.above.get(origin, ()):  # (store.holds, inlined: per record)
+        store, origin, step = self.store, rec.origin, rec.step
+        if store.holds(rec):
             self.stats["duplicates"] += 1
             return
         self._note_pose(origin, step, rec.pose)
