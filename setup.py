@@ -1,7 +1,10 @@
-"""The optional C kernels (swarm/core/_kernels.c); everything else is in pyproject.toml.
+"""The optional C parts: the map's kernels (swarm/core/_kernels.c) and the
+radio decoder's digest pass (swarm/protocol/_wirec.c); everything else is in
+pyproject.toml.
 
-``optional=True``: without a C compiler the install goes on and the numpy
-versions of the kernels run (the same bits, slower; see swarm.core.kernels)."""
+``optional=True``: without a C compiler the install goes on and the numpy or
+Python versions run (the same values, slower; see swarm.core.kernels and
+swarm.protocol.wire)."""
 
 from setuptools import Extension, setup
 
@@ -13,6 +16,7 @@ setup(
             # numpy's baseline CPU; no fused multiply-add: numpy's bits
             extra_compile_args=["-O3", "-march=x86-64-v2", "-ffp-contract=off"],
             optional=True,
-        )
+        ),
+        Extension("swarm.protocol._wirec", ["swarm/protocol/_wirec.c"], extra_compile_args=["-O2"], optional=True),
     ]
 )

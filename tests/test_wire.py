@@ -539,3 +539,74 @@ def test_a_digest_that_makes_no_sense_is_bad_input(dg: list, detail: str) -> Non
     with pytest.raises(wire.WireError) as e:
         wire.decode("radio", msgpack.packb(body, use_bin_type=True))
     assert e.value.cause == "schema" and detail in e.value.detail
+
+
+def _digest_or_error(pairs: list) -> tuple[tuple[str, ...], list[int]] | str:
+    """What the Python checks make of a digest's entries: its columns, or the error."""
+    try:
+        d = wire._ddigest_checked(pairs)
+    except wire.WireError as e:
+        return str(e)
+    return d.origins, d.seqs.tolist()
+
+
+def _mutated_digest(rng: np.random.Generator) -> list:
+    """A digest's msgpack entries, valid or broken in one of the ways a peer could."""
+    names = sorted(f"uav-{i}" for i in rng.choice(200, size=int(rng.integers(1, 12)), replace=False))
+    pairs: list = [[o, int(rng.integers(-1, 1000))] for o in names]
+    i = int(rng.integers(len(pairs)))
+    bad = int(rng.integers(12))
+    broken = [
+        None, None, None,  # valid
+        lambda: pairs[i].__setitem__(1, float(pairs[i][1])),
+        lambda: pairs[i].__setitem__(1, True),
+        lambda: pairs[i].__setitem__(1, -2),
+        lambda: pairs[i].__setitem__(1, [1 << 63, (1 << 63) - 1][int(rng.integers(2))]),
+        lambda: pairs[i].__setitem__(0, ["", "x" * 128, "x" * 129, 7][int(rng.integers(4))]),
+        lambda: pairs.__setitem__(i, pairs[i] + [1]),
+        lambda: pairs.__setitem__(i, tuple(pairs[i])),
+        lambda: pairs.insert(i, list(pairs[i])),  # repeated
+        lambda: pairs.reverse(),  # out of order (when there are two or more)
+    ][bad]
+    if broken is not None:
+        broken()
+    return pairs
+
+
+@pytest.mark.skipif(wire._wirec is None, reason="the compiled decoder pass is not built (no C compiler)")
+def test_the_compiled_digest_pass_accepts_exactly_what_the_python_checks_do() -> None:
+    """On 3000 digests, valid and broken: the compiled pass accepts those the
+    Python checks accept, with the same columns (reusing a known origin's
+    string where equal), refuses the others, and decode raises the Python
+    checks' error for those."""
+    rng = np.random.default_rng(11)
+    accepted = refused = 0
+    for _ in range(3000):
+        pairs = _mutated_digest(rng)
+        want = _digest_or_error(pairs)
+        known = tuple(sorted({p[0] for p in pairs if isinstance(p, (list, tuple)) and p and isinstance(p[0], str)}))
+        got = wire._wirec.digest_columns(pairs, known)
+        if isinstance(want, str):
+            assert got is None, (pairs, want)
+            with pytest.raises(wire.WireError) as e:
+                wire._ddigest(pairs)
+            assert str(e.value) == want
+            refused += 1
+            continue
+        assert got is not None, pairs
+        origins, seqs = got
+        assert origins == want[0] and np.frombuffer(seqs, dtype=np.int64).tolist() == want[1]
+        assert origins is known  # the same names as the known ones, in order: their tuple
+        assert wire._ddigest(pairs) == wire._ddigest_checked(pairs)
+        accepted += 1
+    assert accepted > 500 and refused > 1500
+
+
+@pytest.mark.skipif(wire._wirec is None, reason="the compiled decoder pass is not built (no C compiler)")
+def test_a_digest_naming_the_origins_met_last_reuses_their_tuple() -> None:
+    """The usual case, a swarm's ids in order again: the decoded digest's origins are the same tuple object."""
+    first = wire._ddigest([["uav-1", 3], ["uav-2", 4]])
+    again = wire._ddigest([["uav-1", 5], ["uav-2", 6]])
+    assert again.origins is first.origins and again.seqs.tolist() == [5, 6] and not again.seqs.flags.writeable
+    other = wire._ddigest([["uav-1", 5], ["uav-3", 6]])
+    assert other.origins == ("uav-1", "uav-3") and other.origins[0] is first.origins[0]

@@ -87,6 +87,16 @@ class Digest:
         object.__setattr__(self, "seqs", seqs)
 
     @classmethod
+    def checked(cls, origins: tuple[str, ...], seqs: np.ndarray) -> "Digest":
+        """A digest of what its caller has checked as ``__post_init__`` would:
+        origins strictly increasing, seqs a read-only int64 array of as many,
+        none below -1 (the wire's decoder)."""
+        digest = object.__new__(cls)
+        object.__setattr__(digest, "origins", origins)
+        object.__setattr__(digest, "seqs", seqs)
+        return digest
+
+    @classmethod
     def of(cls, pairs: "Iterable[tuple[str, int]] | Digest") -> "Digest":
         if isinstance(pairs, Digest):
             return pairs

@@ -45,6 +45,11 @@ from swarm.protocol.records import (
     sender_record,
 )
 
+try:  # the digest's per-entry checks in one compiled pass (optional, like swarm.core.kernels)
+    from swarm.protocol import _wirec as _wirec
+except ImportError:  # built without a C compiler: the Python checks alone, the same values
+    _wirec = None  # type: ignore[assignment]
+
 VERSION = 2
 MAX_BYTES = 1 << 20  # 1 MiB; a final map message may be larger, see MAX_FINAL_BYTES
 MAX_FINAL_BYTES = 64 << 20
@@ -245,6 +250,9 @@ def _dpoints(x: Any) -> np.ndarray:
     return np.array(pts, dtype=float).reshape(-1, 2)
 
 
+_RECORD_HEADS = {4: struct.Struct("<6f"), 8: struct.Struct("<6d")}  # a record's pose and gimbal, by width
+
+
 def _drecord(x: Any) -> ObsRecord:
     items = _list(x, "record")
     if len(items) not in (4, 5) or (len(items) == 5 and items[4] != 8):
@@ -252,13 +260,18 @@ def _drecord(x: Any) -> ObsRecord:
     raw, width = items[3], 4 if len(items) == 4 else 8
     if not isinstance(raw, bytes) or len(raw) % (2 * width) or not 6 * width <= len(raw) <= 8 * MAX_ITEMS:
         raise WireError("schema", "record numbers: expected 6 + 2 n numbers")
-    nums = np.frombuffer(raw, dtype="<f4" if width == 4 else "<f8").astype(float)
-    if not np.all(np.isfinite(nums)):
+    head = _RECORD_HEADS[width].unpack_from(raw)  # floats, as numpy's cast gives them
+    if not all(map(math.isfinite, head)):
         raise WireError("nonfinite", "record")
-    head = [float(v) for v in nums[:6]]
+    detections = np.empty((0, 2))
+    if len(raw) > 6 * width:
+        detections = np.frombuffer(raw, dtype="<f4" if width == 4 else "<f8", offset=6 * width).astype(float)
+        if not np.all(np.isfinite(detections)):
+            raise WireError("nonfinite", "record")
+        detections = detections.reshape(-1, 2)
     return ObsRecord(
         _str(items[0], "origin"), _int(items[1], "seq"), _int(items[2], "step"),
-        Pose(*head[:4]), Gimbal(*head[4:]), nums[6:].reshape(-1, 2),
+        Pose(*head[:4]), Gimbal(*head[4:]), detections,
     )
 
 
@@ -374,13 +387,30 @@ def _dcells(x: Any) -> MapCells:
     return MapCells(shape, index, values, _int(x.get("d", -1), "cells degree", -1))
 
 
+_last_origins: list[tuple[str, ...]] = [()]  # the origins of the digest decoded last (see _ddigest)
+
+
 def _ddigest(x: Any) -> Digest:
-    """[[origin, seq], ...], origins strictly increasing: checked a column at
-    a time, since a swarm's digest has an entry per UAV and every agent
-    decodes every peer's."""
+    """[[origin, seq], ...], origins strictly increasing. A swarm's digest has
+    an entry per UAV and every agent decodes every peer's, so the compiled
+    pass (``_wirec.digest_columns``) checks the entries first; it only
+    accepts, and whatever it does not accept goes through the Python checks
+    below, which raise the precise error. Its origins reuse the strings of
+    the last digest's where they are equal (the same values; identical
+    strings compare and hash at once downstream)."""
     pairs = _list(x, "digest")
     if not pairs:
         return Digest()
+    if _wirec is not None:
+        got = _wirec.digest_columns(pairs, _last_origins[0])
+        if got is not None:
+            _last_origins[0] = got[0]
+            return Digest.checked(got[0], np.frombuffer(got[1], dtype=np.int64))
+    return _ddigest_checked(pairs)
+
+
+def _ddigest_checked(pairs: list[Any]) -> Digest:
+    """:func:`_ddigest`'s checks in Python, a column at a time."""
     if set(map(type, pairs)) != {list} or set(map(len, pairs)) != {2}:
         raise WireError("schema", "digest: expected a list of 2")
     origins, seqs = zip(*pairs)

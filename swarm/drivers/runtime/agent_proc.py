@@ -35,7 +35,7 @@ import asyncio
 import contextlib
 import logging
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -92,36 +92,43 @@ class _FanOut(asyncio.Event):
 
 
 class RadioHub:
-    """The radio of the agents hosted in one process: one subscription per
-    UAV's radio key for them all (not one per agent and peer: Zenoh hands
-    the process each bundle once), each sample handed to every hosted agent
+    """The radio of the agents hosted in one process: one subscription to
+    every UAV's radio key for them all (Zenoh hands the process each bundle
+    once, on one callback thread), each sample handed to every hosted agent
     but its sender, which decodes it through the process's
-    :class:`SharedDecodes` (once for them all) and counts bad input as if alone."""
+    :class:`SharedDecodes` (once for them all) and counts bad input as if
+    alone. A flood is refused once for all by the gate of the key's name
+    (``strangers``: a name of nobody in the run), which every hosted agent
+    watches but the sender its own."""
 
     def __init__(self, bus: Bus, run_id: str, uav_ids: Sequence[str]) -> None:
         self.events: list[asyncio.Event] = []
         self.feeds: dict[str, _Feed] = {}
         fan = _FanOut(self.events)
-        self.gates = {u: Gate("radio", [u]) for u in uav_ids}  # a flood is refused once for all hosted agents
-        self.subs = [(u, bus.subscribe(keys.radio(run_id, u), 1 << 16, Overflow.DROP_NEWEST, fan, self.gates[u]))
-                     for u in uav_ids]
+        self.gates = {u: Gate("radio", [u]) for u in uav_ids}
+        self.strangers = Gate("radio", [])
+        self.sub = bus.subscribe(keys.all_of(run_id, "radio"), 1 << 16, Overflow.DROP_NEWEST, fan, self._admit)
+
+    def _admit(self, key: str, payload: bytes) -> bool:
+        """On Zenoh's thread: the gate of the key's name decides."""
+        return self.gates.get(keys.last_segment(key), self.strangers)(key, payload)
 
     def join(self, uav_id: str, notify: asyncio.Event, bad: BadInput) -> _Feed:
         self.events.append(notify)
-        for u, gate in self.gates.items():
+        for u, gate in [*self.gates.items(), ("", self.strangers)]:
             if u != uav_id:  # each hosted agent counts what its peers' gates refuse, as if alone
                 bad.watch(gate)
         feed = self.feeds[uav_id] = _Feed(self)
         return feed
 
     def pump(self) -> None:
-        for sender, sub in self.subs:
-            if not len(sub):  # every hosted agent pumps, often: most subscriptions are empty
-                continue
-            items = sub.drain()
+        if not len(self.sub):  # every hosted agent pumps, often: mostly nothing has come
+            return
+        for sample in self.sub.drain():
+            sender = keys.last_segment(sample.key)
             for uav_id, feed in self.feeds.items():
                 if uav_id != sender:
-                    feed.items += items
+                    feed.items.append(sample)
 
 
 class _Feed:
@@ -135,6 +142,11 @@ class _Feed:
         self.hub.pump()
         items, self.items = self.items, []
         return items
+
+
+def _not_from(own_key: str, gate: Gate) -> Callable[[str, bytes], bool]:
+    """An admission filter: nothing on ``own_key`` (an agent's own bundles come back), the rest as ``gate`` says."""
+    return lambda key, payload: key != own_key and gate(key, payload)
 
 
 class Agent:
@@ -166,10 +178,11 @@ class Agent:
         n = self.notify
         gate, mine = self.bad.gate, self._gate_step  # admission before queuing: a flood cannot push out the real ones
         self.obs_sub = bus.subscribe(keys.obs(run_id, uav_id), QUEUE, Overflow.DROP_NEWEST, n, gate("obs", [uav_id], mine))
-        # one subscription per peer: an agent does not hear (and decode) its own bundles
+        # one subscription to every radio key (one Zenoh callback thread, not one per peer: at 64 UAVs the
+        # threads' wake-ups cost more than the bundles); its own bundles are dropped before anything else
         self.radio_subs: list[Subscription] | list[_Feed] = [hub.join(uav_id, n, self.bad)] if hub is not None else [
-            bus.subscribe(keys.radio(run_id, u.id), 1 << 16, Overflow.DROP_NEWEST, n, gate("radio", [u.id], mine))
-            for u in sc.uavs if u.id != uav_id
+            bus.subscribe(keys.all_of(run_id, "radio"), 1 << 16, Overflow.DROP_NEWEST, n,
+                          _not_from(keys.radio(run_id, uav_id), gate("radio", [u.id for u in sc.uavs if u.id != uav_id], mine)))
         ]
         self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
         self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))

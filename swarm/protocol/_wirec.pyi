@@ -1,0 +1,3 @@
+# The radio decoder's compiled pass (swarm/protocol/_wirec.c), for the type checker.
+
+def digest_columns(pairs: list[object], known: tuple[str, ...], /) -> tuple[tuple[str, ...], bytes] | None: ...
