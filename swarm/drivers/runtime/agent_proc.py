@@ -165,6 +165,7 @@ class Agent:
         self.notify = asyncio.Event()
         self.stop = asyncio.Event()
         self.held: dict[str, int] = {}  # peer -> newest step of its bundles received
+        self._awaited: tuple[int, str | None] = (-1, None)  # (observation's step, a peer whose bundle it lacked)
         self.greeted: set[str] = set()  # peers heard on their radio keys (a greeting or a bundle)
         self.latency = LatencyTally()  # realtime: the radio's wall-clock latency, bounded (netem.latency)
         self.busy_s = 0.0  # time spent stepping (brain, encode, publish), for the runtime counters
@@ -304,7 +305,16 @@ class Agent:
         after a restart) was sent nothing."""
         if self.mode == "realtime" or self.step < 0:
             return True
-        return all(self.held.get(p, -1) >= self.step or p in self.members.dead for p in obs.live if p != self.id)
+        awaited = self._awaited
+        if awaited[0] == obs.step and self._lacks(awaited[1]):  # the peer found lacking last time still is
+            return False  # (the loop wakes for every burst of bundles: one look, not one per peer, each time)
+        lacking = next((p for p in obs.live if p != self.id and self._lacks(p)), None)
+        self._awaited = (obs.step, lacking)
+        return lacking is None
+
+    def _lacks(self, peer: str | None) -> bool:
+        """Whether ``peer``'s bundle of this agent's step is still due (it is alive and has not sent it)."""
+        return peer is not None and self.held.get(peer, -1) < self.step and peer not in self.members.dead
 
     # --- the loop --------------------------------------------------------------
     async def serve(self) -> None:
@@ -434,7 +444,7 @@ class Agent:
         k = self.step
         if self.mode != "lockstep" or k < 0 or self.prepared > k or self.plan.away(self.id, k + 1):
             return
-        if any(self.held.get(u.id, -1) < k for u in self.sc.uavs if u.id != self.id):
+        if len(self.held) < len(self.sc.uavs) - 1 or min(self.held.values()) < k:  # (held: peers only)
             return
         self.prepared = k + 1
         self.prepared_n += 1
