@@ -362,7 +362,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 
 def cmd_child(args: argparse.Namespace) -> int:
-    from swarm.drivers.runtime.run import serve_child
+    from swarm.drivers.runtime.child import serve_child
 
     return asyncio.run(serve_child(args.command, args, _load(args)))
 
@@ -388,7 +388,7 @@ def cmd_deploy(args: argparse.Namespace) -> int:
 
 
 def cmd_router(args: argparse.Namespace) -> int:
-    from swarm.drivers.runtime.run import serve_router
+    from swarm.drivers.runtime.child import serve_router
 
     return asyncio.run(serve_router(args.listen, args.zenoh_config, args.connect))
 

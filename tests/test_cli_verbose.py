@@ -25,7 +25,7 @@ def test_v_after_the_verb_reaches_every_process_of_the_swarm(tmp_path: Path) -> 
     assert {"world", "uav-1", "uav-2"} <= set(logs)
     for name in ("world", "uav-1", "uav-2"):  # the world spawned, the agents forked by the fork server
         debug = DEBUG_LINE.findall(logs[name])
-        assert "swarm.config.loader" in debug, f"{name}: no DEBUG line of ours"
+        assert "swarm.drivers.runtime.child" in debug, f"{name}: no DEBUG line of ours"
         assert all(d.startswith(OURS) for d in debug), f"{name}: a third party's DEBUG: {set(debug)}"
     launcher = DEBUG_LINE.findall(r.stderr)
     assert launcher and all(d.startswith(OURS) for d in launcher)

@@ -35,13 +35,27 @@ import time
 from typing import Any
 
 from swarm.config import loader
+from swarm.config.types import Scenario
 from swarm.drivers import console
 
 ORPHAN_GRACE_S = 2.0  # for children still running once stdin is closed to end on SIGTERM
 
 
 # ------------------------------------------------------------------ the server
-def _child(fields: dict[str, Any], log_path: str) -> None:
+def _scenario(path: str, loaded: dict[tuple[str, int], Scenario]) -> Scenario | None:
+    """The scenario at ``path``, loaded once for all the children that run it
+    (a 64-UAV fleet takes 35 ms to load: once, not once a child); None if it
+    cannot be loaded, for the child to load and report itself."""
+    try:
+        key = (path, os.stat(path).st_mtime_ns)
+        if key not in loaded:
+            loaded[key] = loader.load(path)
+        return loaded[key]
+    except Exception:  # noqa: BLE001 (the child's log says what is wrong with it)
+        return None
+
+
+def _child(fields: dict[str, Any], log_path: str, sc: Scenario | None = None) -> None:
     """In the forked child: a new session, output to the log, then the agent
     process's main, as ``swarm agent`` would run it."""
     os.setsid()
@@ -57,10 +71,10 @@ def _child(fields: dict[str, Any], log_path: str) -> None:
     code = 1
     try:
         console.configure(fields.pop("log_level", None), sys.stderr)  # the launcher's level (-v, -q)
-        from swarm.drivers.runtime.run import serve_child  # Zenoh loads here, in the child
+        from swarm.drivers.runtime.child import serve_child  # Zenoh loads here, in the child
 
         args = argparse.Namespace(**fields)
-        code = asyncio.run(serve_child("agent", args, loader.load(args.scenario)))
+        code = asyncio.run(serve_child("agent", args, sc if sc is not None else loader.load(args.scenario)))
     except BaseException:  # noqa: BLE001 (the child's last words go to its log)
         import traceback
 
@@ -105,14 +119,16 @@ def serve() -> int:
 
     reaper = threading.Thread(target=reap, daemon=True)
     reaper.start()
+    loaded: dict[tuple[str, int], Scenario] = {}
     for line in sys.stdin:
         req = json.loads(line)
+        sc = _scenario(str(req["agent"]["scenario"]), loaded)
         if "zenoh" in sys.modules:  # a fork after Zenoh is loaded hangs (ZENOH.md)
             raise RuntimeError("zenoh was loaded in the fork server")
         with lock:  # the reaper must not see the child's exit before its name is known
             pid = os.fork()
             if pid == 0:
-                _child(dict(req["agent"]), str(req["log"]))
+                _child(dict(req["agent"]), str(req["log"]), sc)
             names[pid] = str(req["name"])
         _say(lock, {"name": req["name"], "pid": pid})
     done.set()
