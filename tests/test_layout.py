@@ -45,7 +45,7 @@ def test_the_cycle_finder_sees_a_cycle(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def test_the_graph_sees_lazy_and_relative_imports() -> None:
     g = graph()
-    assert "swarm.drivers.runtime.run" in g["swarm.cli"]  # imported inside a function
+    assert "swarm.drivers.runtime.child" in g["swarm.cli"]  # imported inside a function
     assert "swarm.core.kernels" in g["swarm.core.probmap"]  # a relative import
     assert len(modules()) > 60
 
