@@ -181,10 +181,10 @@ class Agent:
         self.obs_sub = bus.subscribe(keys.obs(run_id, uav_id), QUEUE, Overflow.DROP_NEWEST, n, gate("obs", [uav_id], mine))
         # one subscription to every radio key (one Zenoh callback thread, not one per peer: at 64 UAVs the
         # threads' wake-ups cost more than the bundles); its own bundles are dropped before anything else
-        self.radio_subs: list[Subscription] | list[_Feed] = [hub.join(uav_id, n, self.bad)] if hub is not None else [
-            bus.subscribe(keys.all_of(run_id, "radio"), 1 << 16, Overflow.DROP_NEWEST, n,
-                          _not_from(keys.radio(run_id, uav_id), gate("radio", [u.id for u in sc.uavs if u.id != uav_id], mine)))
-        ]
+        peers = [u.id for u in sc.uavs if u.id != uav_id]
+        self.radio_sub: Subscription | _Feed = hub.join(uav_id, n, self.bad) if hub is not None else bus.subscribe(
+            keys.all_of(run_id, "radio"), 1 << 16, Overflow.DROP_NEWEST, n,
+            _not_from(keys.radio(run_id, uav_id), gate("radio", peers, mine)))
         self.ctl_sub = bus.subscribe(keys.ctl(run_id), 64, Overflow.DROP_OLDEST, n)
         self.members = Membership(bus.watch_alive(keys.all_of(run_id, "alive"), n))
         self.check = RunCheck(bus, run_id, [uav_id], digest or scn.digest(sc), "world", n)
@@ -214,7 +214,7 @@ class Agent:
             log.info("%s: the world of run %s is here", self.id, self.run)
         self._stop_if_left()
         now = time.time()
-        for s in (s for sub in self.radio_subs for s in sub.drain()):
+        for s in self.radio_sub.drain():
             got = self.bad.decode("radio", s, claimed=lambda m: m.uav if isinstance(m, Hello) else m[0].sender)
             if isinstance(got, Hello):
                 self.greeted.add(got.uav)
