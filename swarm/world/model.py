@@ -164,11 +164,7 @@ class World:
                 v = st.target_v[i] * (1.0 - dt / t.velocity_tau_s) + kick
                 speed = float(np.hypot(v[0], v[1]))
                 st.target_v[i] = v * (t.max_speed_mps / speed) if speed > t.max_speed_mps else v
-        st.target_xy += st.target_v * dt
-        size = np.asarray(self.grid.size_m, dtype=float)
-        low, high = st.target_xy < 0.0, st.target_xy > size
-        st.target_xy = np.where(low, -st.target_xy, np.where(high, 2 * size - st.target_xy, st.target_xy))
-        st.target_v = np.where(low | high, -st.target_v, st.target_v)
+        st.target_xy, st.target_v = reflect_at_edges(st.target_xy + st.target_v * dt, st.target_v, self.grid.size_m)
 
     def kill(self, uav_id: str) -> None:
         """Take a UAV out of the world (its process died or froze): it is not
@@ -178,3 +174,12 @@ class World:
     def revive(self, uav_id: str) -> None:
         """A UAV back in the world (restarted or thawed), where its airframe was."""
         self.state.uavs[uav_id].alive = True
+
+
+def reflect_at_edges(xy: np.ndarray, v: np.ndarray, size_m: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Points (..., 2) moved to ``xy`` with velocities ``v``, reflected at the
+    map's edges: a coordinate past an edge is mirrored back, its velocity
+    reversed."""
+    size = np.asarray(size_m, dtype=float)
+    low, high = xy < 0.0, xy > size
+    return np.where(low, -xy, np.where(high, 2 * size - xy, xy)), np.where(low | high, -v, v)

@@ -40,10 +40,11 @@ def drawn_targets(sc: Scenario) -> tuple[TargetSpec, ...]:
     if draw.count == 0:
         return ()
     u = rng_for(sc.seed, "target-draw").random((draw.count, UNIFORMS_PER_TARGET))
-    return tuple(_target(sc, draw, f"d{i + 1}", row) for i, row in enumerate(u))
+    return tuple(draw_target(sc, draw, f"d{i + 1}", row) for i, row in enumerate(u))
 
 
-def _target(sc: Scenario, draw: TargetDrawSpec, tid: str, u: np.ndarray) -> TargetSpec:
+def draw_target(sc: Scenario, draw: TargetDrawSpec, tid: str, u: np.ndarray) -> TargetSpec:
+    """The target ``draw`` makes of five uniforms ``u`` (the module's docstring)."""
     heading_rad = 2.0 * math.pi * float(u[3])
     lo, hi = draw.speed_mps
     speed_mps = lo + (hi - lo) * float(u[4])
