@@ -64,3 +64,32 @@ def test_the_draw_is_the_scenarios_and_bad_cases_are_refused() -> None:
         track_mc.draw(loader.load(None, [*CASE, 'target_draw.motion="random_walk"']), 1, 0)
     with pytest.raises(ValueError, match="alpha"):
         track_mc.first_seen(loader.load(None, [*CASE, "sensor.alpha=0.9"]), {}, xy[:1], v[:1])
+
+
+def test_the_routes_fly_as_the_airframe_flies() -> None:
+    """experiments/search/routes.py: every route's track moves at the UAV's
+    speed, turns no faster than its rate, and once in the zone stays within
+    a turn radius and a capture distance of it. A route flown by teleporting
+    or by turning on the spot would score what no UAV can fly."""
+    path = SCRIPT.parent / "routes.py"
+    rspec = importlib.util.spec_from_file_location("routes", path)
+    assert rspec is not None and rspec.loader is not None
+    routes = importlib.util.module_from_spec(rspec)
+    rspec.loader.exec_module(routes)
+    sc = loader.load(None, [*routes.CASE, "mission.duration_s=300"])
+    uavs = {u.id: u for u in sc.uavs}
+    (x0, y0), (x1, y1) = sc.mission.flying_zone_min_m, sc.mission.flying_zone_max_m
+    got = routes.routes(sc)
+    assert set(got) == {"halves", "band", "band-abreast", "band-edges"}
+    for name, track in got.items():
+        for uid, t in track.items():
+            u, dt = uavs[uid], sc.mission.dt_s
+            assert len(t) == 1000
+            step = np.hypot(*np.diff(t[:, :2], axis=0).T)
+            assert np.allclose(step, u.speed_mps * dt), name
+            turn = np.abs(np.angle(np.exp(1j * np.diff(t[:, 2]))))
+            assert turn.max() <= u.max_turn_rate_rps * dt + 1e-9, name
+            inside = np.flatnonzero((t[:, 0] >= x0) & (t[:, 1] >= y0))[0]
+            slack = u.min_turn_radius_m + 127.0
+            assert (t[inside:, 0] >= x0 - slack).all() and (t[inside:, 0] <= x1 + slack).all(), name
+            assert (t[inside:, 1] >= y0 - slack).all() and (t[inside:, 1] <= y1 + slack).all(), name
