@@ -127,10 +127,20 @@ class PeerBook:
         newer = steps > np.where(self.is_heard[rows], self.heard[rows], -1)
         self.heard[rows[newer]], self.is_heard[rows[newer]] = steps[newer], True
         self.known[rows] = self.member[rows] = True
-        layouts: dict[tuple[str, ...], list[int]] = {}
+        # grouped by the origins tuple's identity first (hashing a 64-name tuple per bundle cost more
+        # than the merge), then equal tuples that are distinct objects are merged: the same W either way
+        by_id: dict[int, tuple[tuple[str, ...], list[int]]] = {}
         for i, (_, _, digest) in enumerate(heard):
-            if digest:
-                layouts.setdefault(digest.origins, []).append(i)
+            origins = digest.origins
+            if origins:
+                group = by_id.get(id(origins))
+                if group is None:
+                    by_id[id(origins)] = (origins, [i])
+                else:
+                    group[1].append(i)
+        layouts: dict[tuple[str, ...], list[int]] = {}
+        for origins, at in by_id.values():
+            layouts.setdefault(origins, []).extend(at)
         for origins, at in layouts.items():
             cols = self.span(origins)
             block = (rows[at], cols) if isinstance(cols, slice) else np.ix_(rows[at], cols)

@@ -15,9 +15,11 @@ Pure: no I/O, no clock, no random state.
 from __future__ import annotations
 
 import bisect
+from collections import OrderedDict
 
 import numpy as np
 
+from swarm.core.memo import keep
 from swarm.protocol.records import Digest, ObsRecord
 
 Key = tuple[str, int]  # (origin, seq)
@@ -133,6 +135,7 @@ class RecordStore:
 
     def digest(self) -> Digest:
         """Sorted (origin, highest contiguous seq held) of every origin held."""
+        self._origins = _shared(self._origins)  # one hash a step here saves one per bundle in every receiver
         return Digest(self._origins, self._wm_arr.copy())
 
     def holdings(self) -> frozenset[Key]:
@@ -176,6 +179,23 @@ class RecordStore:
         for origin, seqs in self.seqs.items():
             seqs[:] = [q for q in seqs if (origin, q) in self.records]
         return dropped
+
+
+_SHARED_ORIGINS: OrderedDict[tuple[str, ...], tuple[str, ...]] = OrderedDict()
+SHARED_ORIGINS = 256  # origin tuples kept: a swarm's stores grow through the same few
+
+
+def _shared(origins: tuple[str, ...]) -> tuple[str, ...]:
+    """One object for equal origin tuples (least recently asked for out
+    first): the stores of UAVs in one process then hand out digests whose
+    origins are the same tuple, and the peer book
+    groups a step's digests by identity (:meth:`PeerBook.hear_all`) without
+    hashing a long tuple per bundle. A memo: the value is equal to the key."""
+    got = _SHARED_ORIGINS.get(origins)
+    if got is None:
+        return keep(_SHARED_ORIGINS, origins, origins, SHARED_ORIGINS)
+    _SHARED_ORIGINS.move_to_end(origins)  # the swarm's current set, asked for every step, is never the one evicted
+    return got
 
 
 def _minus(a: int, b: int, lo: int, hi: int) -> list[tuple[int, int]]:
