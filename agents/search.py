@@ -189,7 +189,7 @@ class Lawnmower:
     def __init__(self, sc: Scenario, uav: UavSpec, where: Where, grid: Grid) -> None:
         self.sc, self.where, self.id = sc, where, uav.id
         self.width_m = footprint_width_m(uav)
-        self.capture_m = max(uav.min_turn_radius_m, 0.5 * self.width_m)
+        self.capture_m = capture_m(uav)
         self.lanes = lanes(where, self.width_m)
         self.share = (where.rank, max(where.sharers, 1))
         self.block = self._block(*self.share)
@@ -229,17 +229,31 @@ class Lawnmower:
             self.share, self.block, self.route = share, self._block(*share), []
         if not self.route:
             self._plan(xy)
-        wp = self.route[self.next]
-        to = wp - xy
-        dist = float(np.hypot(to[0], to[1]))
-        behind = float(np.dot(to, gd.heading_vector(pose.heading_rad))) < 0.0
-        if dist < self.capture_m or (behind and dist < 2.0 * self.capture_m):
-            self.next += 1
-            if self.next == len(self.route):  # the block is done: fly it back
-                self.route, self.next = self.route[::-1], 1
-            wp = self.route[self.next]
-            to = wp - xy
-        return math.atan2(float(to[1]), float(to[0]))
+        heading, self.route, self.next = follow(self.route, self.next, xy, pose.heading_rad, self.capture_m)
+        return heading
+
+
+def capture_m(uav: UavSpec) -> float:
+    """How near a lane's waypoint counts as reached: a turn radius, or half
+    a footprint if that is more (the footprint has seen the lane's end)."""
+    return max(uav.min_turn_radius_m, 0.5 * footprint_width_m(uav))
+
+
+def follow(
+    route: list[np.ndarray], i: int, xy: np.ndarray, heading_rad: float, capture: float
+) -> tuple[float, list[np.ndarray], int]:
+    """(heading, route, i): toward waypoint ``i`` of ``route``, the next one
+    once within ``capture`` of it (or within twice that with it behind); past
+    the last, the route is flown back."""
+    to = route[i] - xy
+    dist = float(np.hypot(to[0], to[1]))
+    behind = float(np.dot(to, gd.heading_vector(heading_rad))) < 0.0
+    if dist < capture or (behind and dist < 2.0 * capture):
+        i += 1
+        if i == len(route):  # the block is done: fly it back
+            route, i = route[::-1], 1
+        to = route[i] - xy
+    return math.atan2(float(to[1]), float(to[0])), route, i
 
 
 class RandomLegs:

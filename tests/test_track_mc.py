@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from agents.search import capture_m
 from swarm.config import loader
 from swarm.drivers.lockstep import run_inproc
 from swarm.world.targets import drawn_targets
@@ -90,6 +91,6 @@ def test_the_routes_fly_as_the_airframe_flies() -> None:
             turn = np.abs(np.angle(np.exp(1j * np.diff(t[:, 2]))))
             assert turn.max() <= u.max_turn_rate_rps * dt + 1e-9, name
             inside = np.flatnonzero((t[:, 0] >= x0) & (t[:, 1] >= y0))[0]
-            slack = u.min_turn_radius_m + 127.0
+            slack = u.min_turn_radius_m + capture_m(u)
             assert (t[inside:, 0] >= x0 - slack).all() and (t[inside:, 0] <= x1 + slack).all(), name
             assert (t[inside:, 1] >= y0 - slack).all() and (t[inside:, 1] <= y1 + slack).all(), name

@@ -6,10 +6,10 @@ In the pure search with the benchmark's camera (alpha 1, beta 0: no false
 alarm), a UAV learns nothing until a detection, and a found target needs no
 more search; so a strategy's flight is, in effect, a route fixed in advance,
 and the best route bounds what any strategy, map or no map, can find within
-the mission. This flies a few families of routes (waypoints, the airframe's
-speed and turn rate, ``swarm.core.guidance.limit_turn``, the lawnmower's
-capture distance) for the two UAVs of the whole-area case from the origin
-and scores each against the same drawn target sets:
+the mission. This flies a few families of routes (waypoints flown by the
+lawnmower's rule, ``agents.search.follow``, at the airframe's speed and
+turn rate, ``swarm.core.guidance.limit_turn``) for the two UAVs of the
+whole-area case from the origin and scores each against the same drawn target sets:
 
 - ``halves``: lanes along the short side, each UAV its half of them, the
   two from opposite corners;
@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.search import footprint_width_m
+from agents.search import capture_m, follow, footprint_width_m
 from swarm.config import loader
 from swarm.config.types import Scenario, UavSpec
 from swarm.core.guidance import limit_turn
@@ -55,20 +55,17 @@ def _track_mc():  # type: ignore[no-untyped-def]
 
 
 def fly(sc: Scenario, uav: UavSpec, route: Route, start: tuple[float, float, float]) -> np.ndarray:
-    """(steps, 3) x, y, heading flying ``route`` (then back, and on), as the
-    lawnmower flies its lanes: head for the next waypoint, turning at most at
-    the airframe's rate; the waypoint is passed within max(R, 127 m)."""
+    """(steps, 3) x, y, heading flying ``route`` (then back, and on) as the
+    lawnmower flies its lanes (``agents.search.follow``), turning at most at
+    the airframe's rate, as the world flies it."""
     dt, steps = sc.mission.dt_s, int(round(sc.mission.duration_s / sc.mission.dt_s))
-    capture = max(uav.min_turn_radius_m, 127.0)
+    points, capture = [np.array(p, dtype=float) for p in route], capture_m(uav)
     x, y, h = start
     out, i = [], 0
     for _ in range(steps):
         out.append((x, y, h))
-        if math.hypot(route[i][0] - x, route[i][1] - y) < capture:
-            i += 1
-            if i == len(route):
-                route, i = route[::-1], 1
-        h = limit_turn(h, math.atan2(route[i][1] - y, route[i][0] - x), uav.max_turn_rate_rps, dt)
+        wanted, points, i = follow(points, i, np.array([x, y]), h, capture)
+        h = limit_turn(h, wanted, uav.max_turn_rate_rps, dt)
         x, y = x + uav.speed_mps * dt * math.cos(h), y + uav.speed_mps * dt * math.sin(h)
     return np.array(out)
 
