@@ -144,7 +144,8 @@ class PeerBook:
         for origins, at in layouts.items():
             cols = self.span(origins)
             block = (rows[at], cols) if isinstance(cols, slice) else np.ix_(rows[at], cols)
-            self.W[block] = np.maximum(self.W[block], np.stack([heard[i][2].seqs for i in at]))
+            seqs = np.concatenate([heard[i][2].seqs for i in at]).reshape(len(at), len(origins))  # (np.stack: 4x slower)
+            self.W[block] = np.maximum(self.W[block], seqs)
         for sender, _, _ in heard:
             if self.has.get(sender):
                 self._covered(sender)

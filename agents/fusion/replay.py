@@ -261,10 +261,12 @@ class Replay:
 
     def _take(self, bundle: RadioBundle) -> None:
         """A heard bundle's pose and records, its digest already heard."""
-        self._note_pose(bundle.sender, bundle.step, bundle.pose)
+        sender, sent = bundle.sender, bundle.step
+        self._note_pose(sender, sent, bundle.pose)
+        held, add, sent_by = self.store.records, self._add, self.book.sent_by
         for rec in bundle.records:
-            self._add(rec)
-            self.book.sent_by(bundle.sender, rec, order(rec) in self.store.records, bundle.step)
+            add(rec)
+            sent_by(sender, rec, (rec.origin, rec.seq) in held, sent)
 
     def observe(self, step: int, own: ObsRecord) -> list[str]:
         if own.origin != self.id or own.step != step:
@@ -413,24 +415,26 @@ class Replay:
             self.stats["duplicates"] += 1
             return
         self._note_pose(origin, step, rec.pose)
-        if self._kept.base is not None and step <= self._kept.base[0]:
+        base = self._kept.base
+        if base is not None and step <= base[0]:
             self.stats["stale"] += 1  # cannot be folded any more (see compaction)
             return
         store.put(rec)
         if origin not in self.book.ix:
             self.book.index(origin)
-        if step == self._done and self._dirty is None and self._append(rec):
+        done, dirty = self._done, self._dirty
+        if step == done and dirty is None and self._append(rec, store.by_step[step][-1]):
             return
-        if step <= self._done and (self._dirty is None or step < self._dirty):
+        if step <= done and (dirty is None or step < dirty):
             self._dirty = step
 
-    def _append(self, rec: ObsRecord) -> bool:
+    def _append(self, rec: ObsRecord, last: ObsRecord) -> bool:
         """Apply ``rec``, of the last step folded, now if the fold would give
-        the same bits: it sorts last, or neither it nor any record after it
-        but the last carries a detection (:meth:`Belief.apply_before_last`).
-        Applied without a rollback; the checkpoints of that step are taken
-        again (lazily: once, before the belief moves on). Whether it was."""
-        last = self.store.by_step[rec.step][-1]
+        the same bits: it sorts ``last`` of its step, or neither it nor any
+        record after it but the last carries a detection
+        (:meth:`Belief.apply_before_last`). Applied without a rollback; the
+        checkpoints of that step are taken again (lazily: once, before the
+        belief moves on). Whether it was."""
         if last is rec:
             self.belief.apply(self.model, rec)
         elif not len(rec.detections) and self.store.seeing_after(rec) == (1 if len(last.detections) else 0):
@@ -442,7 +446,8 @@ class Replay:
         return True
 
     def _note_pose(self, uav: str, step: int, pose: Pose) -> None:
-        if step >= self._poses.get(uav, (-1, pose))[0]:
+        known = self._poses.get(uav)
+        if known is None or step >= known[0]:
             self._poses[uav] = (step, pose)
 
     # -- checkpoints --------------------------------------------------------

@@ -15,6 +15,7 @@ Pure: no I/O, no clock, no random state.
 from __future__ import annotations
 
 import bisect
+import operator
 from collections import OrderedDict
 
 import numpy as np
@@ -27,6 +28,9 @@ Key = tuple[str, int]  # (origin, seq)
 
 def order(rec: ObsRecord) -> Key:
     return (rec.origin, rec.seq)
+
+
+_ORDER = operator.attrgetter("origin", "seq")  # order(), in C: the sort key of a step's records
 
 
 class RecordStore:
@@ -50,14 +54,16 @@ class RecordStore:
         return rec.seq <= wm or rec.seq in self.above.get(rec.origin, ())
 
     def put(self, rec: ObsRecord) -> None:
-        """Store ``rec``, which :meth:`holds` says is new."""
+        """Store ``rec``, which :meth:`holds` says is new. (Every record a UAV
+        hears comes through here: each lookup is made once.)"""
         origin, seq, step = rec.origin, rec.seq, rec.step
-        if origin not in self._at:
+        wm = self.wm.get(origin)
+        if wm is None:
             self._new_origin(origin)
-        wm = self.wm[origin]
+            wm = -1
         if seq == wm + 1:
             above = self.above[origin]
-            wm += 1
+            wm = seq
             while above and wm + 1 in above:
                 above.remove(wm + 1)
                 wm += 1
@@ -67,18 +73,21 @@ class RecordStore:
             self.above[origin].add(seq)
         if step > self.newest.get(origin, step - 1):
             self.newest[origin] = step
-        self.records[(origin, seq)] = rec
+        key = (origin, seq)
+        self.records[key] = rec
         same = self.by_step.get(step)
         if same is None:
             self.by_step[step] = [rec]
-        elif (same[-1].origin, same[-1].seq) < (origin, seq):
+        elif _ORDER(same[-1]) < key:
             same.append(rec)  # arrivals in the fold's order
         else:
-            bisect.insort(same, rec, key=order)
+            bisect.insort(same, rec, key=_ORDER)
         if len(rec.detections):
-            bisect.insort(self.seeing.setdefault(step, []), (origin, seq))
-        seqs = self.seqs.setdefault(origin, [])
-        if not seqs or seqs[-1] < seq:
+            bisect.insort(self.seeing.setdefault(step, []), key)
+        seqs = self.seqs.get(origin)
+        if seqs is None:
+            self.seqs[origin] = [seq]
+        elif not seqs or seqs[-1] < seq:
             seqs.append(seq)
         else:
             bisect.insort(seqs, seq)
