@@ -112,9 +112,11 @@ def clean_logging() -> Iterator[logging.Logger]:
 
 def test_the_level_is_our_loggers_only(clean_logging: logging.Logger) -> None:
     clean_logging.handlers.clear()  # as in a fresh process
+    dask_level = logging.getLogger("distributed.worker").getEffectiveLevel()  # INFO once a test imported Dask
     console.configure(logging.DEBUG)
     assert [logging.getLogger(n).getEffectiveLevel() for n in ("swarm.cli", "agents.brain", "netem.model")] == [10] * 3
-    assert logging.getLogger("distributed.worker").getEffectiveLevel() == logging.WARNING  # third parties stay quiet
+    assert logging.getLogger("a.third.party").getEffectiveLevel() == logging.WARNING  # third parties stay quiet
+    assert logging.getLogger("distributed.worker").getEffectiveLevel() == dask_level  # and as they set themselves
     assert [type(h) for h in clean_logging.handlers] == [console.ConsoleHandler]
     console.configure(logging.WARNING)  # again: one handler still, the new level
     assert len(clean_logging.handlers) == 1 and logging.getLogger("swarm").level == logging.WARNING
