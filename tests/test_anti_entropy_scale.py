@@ -77,7 +77,7 @@ def run(cls: type, ids: list[str], flying: list[str], n_steps: int, seed: int, b
 
 @pytest.mark.parametrize(
     ("n", "budget", "seed"),
-    [(8, 700, 1), (12, 900, 2), (12, 2000, 3)],
+    [(8, 700, 1), (12, 900, 2), (12, 2000, 3), (3, 700, 4), (4, 900, 5)],  # 3, 4: peers.EXACT_PEERS' per-peer path
 )
 def test_the_bundles_are_those_of_the_per_peer_rules(n: int, budget: int, seed: int) -> None:
     ids = [f"u{i:02d}" for i in range(1, n + 1)]

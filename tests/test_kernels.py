@@ -180,3 +180,60 @@ def test_the_footprint_kernel_refuses_an_output_too_small_and_wrong_types() -> N
         kernels._kernels.footprint_window(coef, d, d, 0, 4, np.zeros(16, dtype=np.int32))
     with pytest.raises(TypeError, match="dx: expected"):
         kernels._kernels.footprint_window(coef, d.astype(np.float32), d, 0, 4, np.zeros(16, dtype=np.intp))
+
+
+def _segment_case(rng: np.random.Generator, trial: int) -> tuple:
+    """A goal vector's segments somewhere on or off a map, a map with some 0.5 (ties) and zeros, a mask or none."""
+    import math
+
+    from swarm.core.guidance import Segments
+
+    grid = Grid((float(rng.choice([2560.0, 333.0])), float(rng.choice([1520.0, 700.0]))), float(rng.choice([20.0, 7.0])))
+    segs = Segments.build(float(rng.uniform(10, 200)), float(rng.uniform(250, 700)),
+                          math.radians(float(rng.uniform(10, 60))), float(rng.uniform(4, 40)))
+    head = float(rng.uniform(-4, 4))
+    rot = np.array([[math.cos(head), math.sin(head)], [-math.sin(head), math.cos(head)]])
+    world = segs.points @ rot + rng.uniform(-400, 3000, 2)
+    q = rng.random(grid.shape) * (rng.random(grid.shape) < 0.7)
+    if trial % 3 == 0:
+        q[:] = 0.5
+    mask = None if trial % 2 else (rng.random(grid.shape) < 0.5).astype(float)
+    return world, q, mask, grid
+
+
+@pytest.mark.parametrize("impl", IMPLS)
+def test_the_segment_sums_kernel_equals_numpy(impl: str) -> None:
+    """The goal vector's reductions (numpy's pairwise sum of each segment's
+    samples, the points' sequential sums) bit for bit, on segments of 8 to
+    thousands of points (numpy's pairwise blocks and its recursion), on the
+    map, across its edge and off it."""
+    rng = np.random.default_rng(3)
+    points, off_map = set(), 0
+    for trial in range(300):
+        world, q, mask, grid = _segment_case(rng, trial)
+        got, want = (np.empty(5), np.empty((5, 2))), (np.empty(5), np.empty((5, 2)))
+        getattr(IMPLS[impl], "segment_sums")(world, q, mask, grid.cell_m, *grid.size_m, *got)
+        kernels.NUMPY["segment_sums"](world, q, mask, grid.cell_m, *grid.size_m, *want)
+        assert got[0].tobytes() == want[0].tobytes() and got[1].tobytes() == want[1].tobytes(), trial
+        points.add(world.shape[1])
+        off_map += bool(((world < 0) | (world[..., :1] >= grid.size_m[0])).any())
+    assert min(points) < 128 < max(points) and off_map > 30
+
+
+@pytest.mark.skipif(not kernels.COMPILED, reason="the compiled kernels are not built (no C compiler)")
+def test_the_segment_kernel_refuses_wrong_shapes_and_longer_segments_go_to_numpy() -> None:
+    q, five = np.zeros((4, 4)), np.empty(5)
+    with pytest.raises(ValueError, match="segment_sums: world"):
+        kernels._kernels.segment_sums(np.zeros((5, 3, 2)), q, None, 1.0, 4.0, 4.0, five, np.empty((4, 2)))
+    with pytest.raises(ValueError, match="mask like q"):
+        kernels._kernels.segment_sums(np.zeros((5, 3, 2)), q, np.zeros((3, 3)), 1.0, 4.0, 4.0, five, np.empty((5, 2)))
+    with pytest.raises(TypeError, match="world: expected"):
+        kernels._kernels.segment_sums(np.zeros((5, 3, 2), np.float32), q, None, 1.0, 4.0, 4.0, five, np.empty((5, 2)))
+    n = kernels.SEGMENT_POINTS_C + 1  # numpy's buffer would chunk such a row: the numpy version runs
+    world = np.random.default_rng(1).uniform(0.0, 4.0, (5, n, 2))
+    with pytest.raises(ValueError, match="1..8192 points"):
+        kernels._kernels.segment_sums(world, q + 0.3, None, 1.0, 4.0, 4.0, five, np.empty((5, 2)))
+    got, want = (np.empty(5), np.empty((5, 2))), (np.empty(5), np.empty((5, 2)))
+    kernels.segment_sums(world, q + 0.3, None, 1.0, 4.0, 4.0, *got)
+    kernels.NUMPY["segment_sums"](world, q + 0.3, None, 1.0, 4.0, 4.0, *want)
+    assert got[0].tobytes() == want[0].tobytes() and got[1].tobytes() == want[1].tobytes()

@@ -21,7 +21,9 @@ and the records some peer lacks, not with records x peers.
   enough" (need 1) and "a peer at or below s - 2 heard late enough" (need
   2) by two bisections; "a never-heard peer below s" (need 3) by a column
   minimum. A record some peer sent above its watermark takes the exact
-  per-peer rule instead. Only records above the least watermark of their
+  per-peer rule instead, and so does every record while at most
+  ``EXACT_PEERS`` peers are live (asking one or two peers costs less than
+  sorting their columns: ``outgoing`` took 0.44 s of a default mission, 0.25 s so). Only records above the least watermark of their
   origin's peers are looked at, and none at all when the bundle has no room
   left for a record (a big swarm's digest can fill the budget on its own).
 
@@ -46,6 +48,7 @@ MAX_DOUBLINGS = 2  # of the resend interval of a record a peer may hold above a 
 FORGET_FACTOR = 10
 BIG = 1 << 62  # a watermark no record reaches: "holds everything" (a UAV of its own records)
 COLUMN_CACHE = 64  # digests' origin tuples whose column indices are kept
+EXACT_PEERS = 2  # live peers up to which candidates() asks each peer (_exact) instead of building _Queries
 
 Candidate = tuple[int, tuple[int, str, int], ObsRecord]  # (rank, (step, origin, seq), record)
 
@@ -204,7 +207,8 @@ class PeerBook:
                 todo.append(j)
         if not todo:
             return []
-        queries = _Queries(w, itself, self.is_heard[peers], self.heard[peers], todo)
+        # with a peer or two, the exact per-peer rule is cheaper than sorting the columns (the same needs)
+        queries = _Queries(w, itself, self.is_heard[peers], self.heard[peers], todo) if len(peers) > EXACT_PEERS else None
         out = []
         for j in todo:
             origin = origins[j]
@@ -216,7 +220,7 @@ class PeerBook:
                     continue
                 key = (origin, seq)
                 last = self.sent_at.get(key)
-                if key in self.holders:
+                if queries is None or key in self.holders:
                     need = self._exact(peers, origin, rec, last, step)
                 else:
                     need = queries.need(j, rec, last, step, self._backoff(key), self)

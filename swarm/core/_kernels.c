@@ -390,6 +390,105 @@ footprint_window(PyObject *self, PyObject *args)
     return PyLong_FromSsize_t(n);
 }
 
+/* numpy's pairwise summation of n doubles at a stride of st doubles (its
+ * loops_utils.h.src): the bits of np.add.reduce along a contiguous axis
+ * of up to 8192 items (numpy's buffer: one inner loop a row). */
+static double
+pairwise_sum(const double *a, Py_ssize_t n, Py_ssize_t st)
+{
+    if (n < 8) {
+        double res = -0.0;
+        for (Py_ssize_t i = 0; i < n; i++)
+            res += a[i * st];
+        return res;
+    }
+    if (n <= 128) {
+        double r[8];
+        for (int j = 0; j < 8; j++)
+            r[j] = a[j * st];
+        Py_ssize_t i;
+        for (i = 8; i < n - (n % 8); i += 8)
+            for (int j = 0; j < 8; j++)
+                r[j] += a[(i + j) * st];
+        double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (; i < n; i++)
+            res += a[i * st];
+        return res;
+    }
+    Py_ssize_t n2 = n / 2;
+    n2 -= n2 % 8;
+    return pairwise_sum(a, n2, st) + pairwise_sum(a + n2 * st, n - n2, st);
+}
+
+/* segment_sums(world, q, mask, cell_m, size_x, size_y, scores, sums): for
+ * each segment s of world (len(scores) segments of m points (x, y)),
+ * scores[s] = the pairwise sum over its points of q[iy, ix] * mask[iy, ix]
+ * (q alone if mask is None) for a point on the map (0 <= x < size_x,
+ * 0 <= y < size_y; the cell floor(x / cell_m), clipped), 0.0 for one off
+ * it, and sums[s] = the sums of its points' x and of their y, point after
+ * point: guidance.goal_vector's np.add.reduce(np.where(on_map, sampled,
+ * 0.0), axis=1) and np.add.reduce(world[s], axis=0). */
+static PyObject *
+segment_sums(PyObject *self, PyObject *args)
+{
+    PyObject *o[5];
+    double cell_m, size_x, size_y;
+    Py_buffer b[5];
+    if (!PyArg_ParseTuple(args, "OOOdddOO", &o[0], &o[1], &o[2], &cell_m, &size_x, &size_y, &o[3], &o[4]))
+        return NULL;
+    const char *names[5] = {"world", "q", "mask", "scores", "sums"};
+    int has_mask = o[2] != Py_None;
+    for (int i = 0; i < 5; i++) {
+        if (i == 2 && !has_mask) {
+            b[i].obj = NULL; /* PyBuffer_Release ignores it */
+            continue;
+        }
+        if (get_buffer(o[i], &b[i], i >= 3, 'd', 8, names[i]) != 0) {
+            release_all(b, i);
+            return NULL;
+        }
+    }
+    Py_ssize_t nseg = b[3].len / 8, m = nseg ? b[0].len / 8 / 2 / nseg : 0;
+    if (b[1].ndim != 2 || (has_mask && b[2].len != b[1].len) || b[4].len != nseg * 2 * 8
+        || b[0].len != nseg * m * 2 * 8 || m < 1 || m > 8192) {
+        release_all(b, 5);
+        return PyErr_Format(PyExc_ValueError, "segment_sums: world (%zd segments of 1..8192 points, 2), q (2-D), "
+                            "mask like q, sums (%zd, 2)", nseg, nseg);
+    }
+    Py_ssize_t ny = b[1].shape[0], nx = b[1].shape[1];
+    double *v = malloc((size_t)m * sizeof(double));
+    if (v == NULL) {
+        release_all(b, 5);
+        return PyErr_NoMemory();
+    }
+    const double *w = (const double *)b[0].buf, *q = (const double *)b[1].buf;
+    const double *mask = has_mask ? (const double *)b[2].buf : NULL;
+    double *scores = (double *)b[3].buf, *sums = (double *)b[4].buf;
+    for (Py_ssize_t s = 0; s < nseg; s++) {
+        const double *p = w + s * m * 2;
+        double sx = 0.0, sy = 0.0;
+        for (Py_ssize_t i = 0; i < m; i++) {
+            double x = p[2 * i], y = p[2 * i + 1];
+            sx += x;
+            sy += y;
+            v[i] = 0.0;
+            if (x >= 0 && y >= 0 && x < size_x && y < size_y) {
+                double fx = floor(x / cell_m), fy = floor(y / cell_m);
+                Py_ssize_t ix = fx < 0 ? 0 : fx > (double)(nx - 1) ? nx - 1 : (Py_ssize_t)fx;
+                Py_ssize_t iy = fy < 0 ? 0 : fy > (double)(ny - 1) ? ny - 1 : (Py_ssize_t)fy;
+                Py_ssize_t f = iy * nx + ix;
+                v[i] = mask ? q[f] * mask[f] : q[f];
+            }
+        }
+        scores[s] = 0.0 + pairwise_sum(v, m, 1);
+        sums[2 * s] = sx;
+        sums[2 * s + 1] = sy;
+    }
+    free(v);
+    release_all(b, 5);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"law_b", law_b, METH_VARARGS, "law_b(q, p): eq. 14.5 in place"},
     {"bayes_no_detection", bayes_no_detection, METH_VARARGS, "bayes_no_detection(q, idx, alpha, beta) in place"},
@@ -398,6 +497,7 @@ static PyMethodDef methods[] = {
     {"footprint_window", footprint_window, METH_VARARGS, "footprint_window(coef, dx, dy, base, nx, out) -> n"},
     {"kf_predict", kf_predict, METH_VARARGS, "kf_predict(F, Q, x, P, x_out, P_out)"},
     {"kf_update", kf_update, METH_VARARGS, "kf_update(H, R, x, P, z, x_out, P_out) -> bool"},
+    {"segment_sums", segment_sums, METH_VARARGS, "segment_sums(world, q, mask, cell_m, size_x, size_y, scores, sums)"},
     {NULL, NULL, 0, NULL},
 };
 

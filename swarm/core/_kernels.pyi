@@ -12,3 +12,7 @@ def kf_predict(F: np.ndarray, Q: np.ndarray, x: np.ndarray, P: np.ndarray, x_out
 def kf_update(
     H: np.ndarray, R: np.ndarray, x: np.ndarray, P: np.ndarray, z: np.ndarray, x_out: np.ndarray, P_out: np.ndarray, /
 ) -> bool: ...
+def segment_sums(
+    world: np.ndarray, q: np.ndarray, mask: np.ndarray | None, cell_m: float, size_x: float, size_y: float,
+    scores: np.ndarray, sums: np.ndarray, /,
+) -> None: ...

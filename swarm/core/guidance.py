@@ -23,6 +23,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from swarm.core import kernels
 from swarm.core.grid import Grid
 
 Vec = np.ndarray
@@ -96,20 +97,16 @@ def goal_vector(
     c, s = math.cos(heading_rad), math.sin(heading_rad)
     rot = np.array([[c, s], [-s, c]])
     world = segments.points @ rot + position  # (5, M, 2)
-    x, y = world[..., 0], world[..., 1]
-    on_map = (x >= 0) & (y >= 0) & (x < grid.size_m[0]) & (y < grid.size_m[1])
-    iy, ix = grid.index_of(x, y)
-    flat = iy * score_map.shape[1] + ix  # one flat index: the same cells as score_map[iy, ix]
-    sampled = score_map.take(flat) if mask is None else score_map.take(flat) * mask.take(flat)
     n = world.shape[1]
-    # means as np.mean computes them (a sum, then a division by the count), without its wrapper
-    scores = np.add.reduce(np.where(on_map, sampled, 0.0), axis=1) / n
+    sums, xy_sums = np.empty(len(world)), np.empty((len(world), 2))
+    kernels.segment_sums(world, score_map, mask, grid.cell_m, grid.size_m[0], grid.size_m[1], sums, xy_sums)
+    scores = sums / n  # means as np.mean computes them (a sum, then a division by the count)
     best = float(scores.max())
     candidates = (scores >= best - TIE_TOLERANCE).nonzero()[0]
     pick = int(candidates[np.abs(SEGMENT_BEARINGS_RAD[candidates]).argmin()])
     if best <= 0.0:
         return np.zeros(2), pick
-    return unit(np.add.reduce(world[pick], axis=0) / n - position), pick
+    return unit(xy_sums[pick] / n - position), pick
 
 
 def repulsion_vector(position: Vec, others: Sequence[Vec] | np.ndarray, comfort_m: float) -> Vec:

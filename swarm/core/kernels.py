@@ -12,7 +12,11 @@ the same order as the numpy below, with no fused multiply-add
 checks the two against each other and the cell-by-cell transcriptions of
 :mod:`swarm.bench.transcription`. ``exp`` stays numpy's in both (numpy's
 SIMD ``exp`` and libm's differ in the last bit), so the imprint is two
-kernels around one ``np.exp``.
+kernels around one ``np.exp``. The goal vector's reductions
+(:func:`segment_sums`) are one more: numpy's pairwise summation of each
+segment's samples, reproduced in C (its blocks of eight, its halving), and
+the points' sums one after the other, as numpy reduces a ``(points, 2)``
+array.
 
 Without the extension (no compiler at install), the numpy versions run: the
 same results, slower. ``COMPILED`` says which is in use. An editable install
@@ -115,11 +119,40 @@ def footprint_indices(coef: np.ndarray, dx: np.ndarray, dy: np.ndarray, base: in
     return out[: footprint_window(coef, dx, dy, base, nx, out)].copy()
 
 
+def _segment_sums(world: np.ndarray, q: np.ndarray, mask: np.ndarray | None, cell_m: float, size_x: float,
+                  size_y: float, scores: np.ndarray, sums: np.ndarray) -> None:
+    """Per segment of ``world`` (segments x points x (x, y), metres), into
+    ``scores`` the sum over its points of the map (times ``mask`` if given)
+    at each point on the map, 0 off it; into ``sums`` (segments x 2) the sums
+    of its points' x and y: the reductions of ``guidance.goal_vector``."""
+    x, y = world[..., 0], world[..., 1]
+    on_map = (x >= 0) & (y >= 0) & (x < size_x) & (y < size_y)
+    ix = np.floor(x / cell_m).astype(np.intp)  # Grid.index_of's cells
+    np.minimum(np.maximum(ix, 0, out=ix), q.shape[1] - 1, out=ix)
+    iy = np.floor(y / cell_m).astype(np.intp)
+    np.minimum(np.maximum(iy, 0, out=iy), q.shape[0] - 1, out=iy)
+    flat = iy * q.shape[1] + ix  # one flat index: the same cells as q[iy, ix]
+    sampled = q.take(flat) if mask is None else q.take(flat) * mask.take(flat)
+    np.add.reduce(np.where(on_map, sampled, 0.0), axis=1, out=scores)
+    for s in range(len(world)):  # (one segment at a time: the order of a (points, 2) reduction)
+        np.add.reduce(world[s], axis=0, out=sums[s])
+
+
 NUMPY = {"law_b": _law_b, "bayes_no_detection": _bayes_no_detection,
          "imprint_exponent": _imprint_exponent, "imprint_rescale": _imprint_rescale,
-         "footprint_window": _footprint_window}  # for the tests
+         "footprint_window": _footprint_window, "segment_sums": _segment_sums}  # for the tests
 law_b = _kernels.law_b if _kernels is not None else _law_b
 bayes_no_detection = _kernels.bayes_no_detection if _kernels is not None else _bayes_no_detection
 imprint_exponent = _kernels.imprint_exponent if _kernels is not None else _imprint_exponent
 imprint_rescale = _kernels.imprint_rescale if _kernels is not None else _imprint_rescale
 footprint_window = _kernels.footprint_window if _kernels is not None else _footprint_window
+SEGMENT_POINTS_C = 8192  # the C's bound: numpy reduces a longer row in chunks of its buffer, another order
+
+
+def segment_sums(world: np.ndarray, q: np.ndarray, mask: np.ndarray | None, cell_m: float, size_x: float,
+                 size_y: float, scores: np.ndarray, sums: np.ndarray) -> None:
+    """:func:`_segment_sums`, in C where it is built and the segments have at most ``SEGMENT_POINTS_C`` points."""
+    if _kernels is not None and world.shape[1] <= SEGMENT_POINTS_C:
+        _kernels.segment_sums(world, q, mask, cell_m, size_x, size_y, scores, sums)
+    else:
+        _segment_sums(world, q, mask, cell_m, size_x, size_y, scores, sums)
