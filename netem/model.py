@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 from statistics import NormalDist
 
 from netem.latency import LatencyTally
+from netem.latency import bucket as latency_bucket
 from swarm.config.links import LinkParams, Outage, Partition
 from swarm.config.vocab import CAUSES, Cause
 
@@ -212,6 +213,7 @@ class _Link:
     bucket: _Bucket | None
     tally: LinkTally
     fixed: Decision | None = None  # the delivery of a link without draws or bucket
+    fixed_bucket: int = 0  # its latency's bucket (netem.latency), when fixed
     bad: bool = False
     last_seq: int | None = None
     last: Decision | None = None
@@ -267,7 +269,8 @@ class LinkModel:
         key = f"netem\x1f{cfg.seed}\x1f{sender}\x1f{receiver}\x1f".encode()
         cuts, sender_down = parts + _down(cfg, receiver), _down(cfg, sender)
         fixed = None if p.random or bucket else Decision(True, None, p.delay_s, 1)
-        link = _Link(p, key, p.random, cuts, sender_down, bucket, self.counters.tally(sender, receiver), fixed)
+        link = _Link(p, key, p.random, cuts, sender_down, bucket, self.counters.tally(sender, receiver), fixed,
+                     latency_bucket(p.delay_s))
         self._links[(sender, receiver)] = link
         return link
 
@@ -288,6 +291,32 @@ class LinkModel:
         link.last_seq, link.last = seq, decision
         link.tally.record(decision, size_bytes)
         return decision
+
+    def decide_many(self, sender: str, receivers: list[str], seq: int, t_s: float, size_bytes: int,
+                    distances_m: list[float]) -> list[Decision]:
+        """:meth:`decide` for each receiver in turn, with the same decisions
+        and counts: a link that always delivers the same way (no draws, no
+        bucket, no partition or outage, in range) is decided and counted
+        inline, the others by :meth:`decide` (a broadcast reaches a swarm's
+        every link: at 64 UAVs the calls cost more than the decisions)."""
+        out: list[Decision] = []
+        links = self._links
+        for r, d in zip(receivers, distances_m):
+            link = links.get((sender, r)) or self._link(sender, r)
+            fixed, last = link.fixed, link.last_seq
+            if (fixed is None or link.cuts or link.sender_down or (last is not None and seq <= last)
+                    or not (link.p.range_m <= 0 or d <= link.p.range_m)):
+                out.append(self.decide(sender, r, seq, t_s, size_bytes, d))
+                continue
+            link.last_seq, link.last = seq, fixed
+            tally = link.tally  # LinkTally.record of a delivery of one copy
+            tally.sent += 1
+            tally.bytes_sent += size_bytes
+            tally.delivered += 1
+            counts = tally.latency.counts
+            counts[link.fixed_bucket] = counts.get(link.fixed_bucket, 0) + 1
+            out.append(fixed)
+        return out
 
     def _evaluate(self, link: _Link, seq: int, t_s: float, size_bytes: int, distance_m: float) -> Decision:
         p = link.p

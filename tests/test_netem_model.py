@@ -339,3 +339,30 @@ def test_counters_are_json_ready_with_every_cause() -> None:
     assert summary["p50"] == pytest.approx(np.quantile(lat, 0.5), rel=0.0025)  # netem.latency's buckets
     assert summary["max"] == pytest.approx(max(lat), rel=0.0025)
     assert summary["p99"] == pytest.approx(np.quantile(lat, 0.99), rel=0.0025)
+
+
+def test_decide_many_gives_the_decisions_and_counts_of_decide_one_by_one() -> None:
+    """The broadcast path (fixed links inline, the rest through decide) on a
+    mix: fixed links in and out of a hard range, a lossy pair, a bandwidth
+    cap, a partition and an outage; a repeated seq too."""
+    names = [f"u{i}" for i in range(1, 7)]
+    cfg = NetemConfig(
+        seed=3,
+        default=LinkParams(range_m=500.0, delay_s=0.05),
+        links={("u1", "u2"): LinkParams(loss=0.4), ("u3", "u4"): LinkParams(bandwidth_Bps=2000.0)},
+        partitions=(Partition(1.0, 2.0, frozenset({"u5"}), frozenset({"u1", "u2", "u3"})),),
+        outages=(Outage(2.5, 3.0, "u6"),),
+    )
+    one, many = LinkModel(cfg), LinkModel(cfg)
+    rng = np.random.default_rng(4)
+    for seq in [*range(40), 39]:
+        t_s = 0.1 * seq
+        for sender in names:
+            to = [r for r in names if r != sender]
+            dist = [float(x) for x in rng.uniform(0.0, 800.0, len(to))]
+            want = [one.decide(sender, r, seq, t_s, 300, d) for r, d in zip(to, dist)]
+            assert many.decide_many(sender, to, seq, t_s, 300, dist) == want
+    assert many.counters.as_dict() == one.counters.as_dict()
+    got = one.counters.as_dict()
+    assert got["dropped"]["range"] > 0 and got["dropped"]["loss"] > 0 and got["dropped"]["partition"] > 0
+    assert got["delivered"] > 0

@@ -21,7 +21,7 @@ from collections import defaultdict
 from typing import Any, Mapping
 
 from netem.latency import LatencyTally
-from netem.model import LinkCounters, LinkModel, LinkTally, NetemConfig, steps_for
+from netem.model import Decision, LinkCounters, LinkModel, LinkTally, NetemConfig, steps_for
 from swarm.protocol import wire
 from swarm.protocol.records import RadioBundle
 
@@ -53,19 +53,27 @@ class NetemRadio:
         the payload, ``wire.radio_size``), else encoded again."""
         size = bundle_size_bytes(bundle) if size_bytes is None else size_bytes
         t_s, sender, x0, y0 = step * self.dt_s, bundle.sender, bundle.pose.x_m, bundle.pose.y_m
-        decide, due = self.model.decide, self._due
-        for r in sorted(receivers):
-            if r == sender:
-                continue
-            x, y = receivers[r]
-            d = decide(sender, r, bundle.step, t_s, size, math.hypot(x0 - x, y0 - y))
+        due, hypot = self._due, math.hypot
+        to = [r for r in sorted(receivers) if r != sender]
+        distances_m = [hypot(x0 - receivers[r][0], y0 - receivers[r][1]) for r in to]
+        last: Decision | None = None  # a fixed link's decision repeats: its step is looked up once
+        for r, d in zip(to, self.model.decide_many(sender, to, bundle.step, t_s, size, distances_m)):
             if not d.delivered:
                 continue
-            for latency_s in (d.latency_s,) if d.copies == 1 else (d.latency_s, d.duplicate_latency_s):
-                if sent_wall_s is None:
-                    due[r].setdefault(step + self._steps(latency_s), []).append(bundle)
-                else:
+            if sent_wall_s is not None:
+                for latency_s in (d.latency_s,) if d.copies == 1 else (d.latency_s, d.duplicate_latency_s):
                     self._due_wall.append((sent_wall_s + latency_s, r, bundle))
+                continue
+            if d is not last:
+                last, at = d, step + self._steps(d.latency_s)
+            box = due[r]
+            got = box.get(at)
+            if got is None:
+                box[at] = [bundle]
+            else:
+                got.append(bundle)
+            if d.copies == 2:
+                box.setdefault(step + self._steps(d.duplicate_latency_s), []).append(bundle)
         return size
 
     def _steps(self, latency_s: float) -> int:
