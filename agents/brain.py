@@ -49,7 +49,6 @@ from swarm.core.tracker import Track
 from swarm.protocol.records import Command, Gimbal, Pose, RadioBundle, own_record
 
 PEER_TIMEOUT_S = 5.0
-XY = tuple[float, float]
 # replay: a UAV with a record held this recent counts in the assignment. CHOICE,
 # from the study (experiments/REPORT.md): with 5 s, under an 800 m radio range
 # a peer out of reach for a while counted as gone, and UAVs flew after groups
@@ -146,19 +145,18 @@ class AgentBrain:
     def _peers(self) -> list[tuple[str, int, Pose]]:
         return [(uid, k, p) for uid, (k, p) in sorted(self.fusion.poses().items()) if uid != self.id]
 
-    def _live_uavs(self, step: int, pose: Pose) -> list[tuple[str, XY]]:
+    def _live_uavs(self, step: int, pose: Pose) -> list[tuple[str, Pose]]:
         timeout = int(round(PEER_TIMEOUT_S / self.sc.mission.dt_s))
-        live = [(uid, (p.x_m, p.y_m)) for uid, k, p in self._known if step - k <= timeout]
-        return sorted(live + [(self.id, (pose.x_m, pose.y_m))], key=lambda item: item[0])
+        live = [(uid, p) for uid, k, p in self._known if step - k <= timeout]
+        return sorted(live + [(self.id, pose)], key=lambda item: item[0])
 
-    def _view(self, step: int, pose: Pose) -> tuple[list[Track], list[tuple[str, XY]]]:
-        """The confirmed tracks and live UAVs (sorted, with positions) that
+    def _view(self, step: int, pose: Pose) -> tuple[list[Track], list[tuple[str, Pose]]]:
+        """The confirmed tracks and live UAVs (sorted, with their poses) that
         the assignment is computed from: the strategy's shared view if it has
         one (``replay``), else this UAV's own tracks and newest poses."""
         shared = self.fusion.shared_view(step, int(round(SHARED_VIEW_TIMEOUT_S / self.sc.mission.dt_s)))
         if shared is not None:
-            tracks, uavs = shared
-            return tracks, [(uid, (p.x_m, p.y_m)) for uid, p in uavs]
+            return shared
         return self.confirmed_tracks(), self._live_uavs(step, pose)
 
     def _decide(self, step: int, pose: Pose, detections: np.ndarray) -> Command:
@@ -166,11 +164,11 @@ class AgentBrain:
             return self._decide_on_detection(step, pose, detections)
         tracks, uavs = self._view(step, pose)
         self.assignment = {}
-        ids = [uid for uid, _ in uavs]
         n_groups = _trackers(len(uavs), self.sc.tracking.min_searchers)
+        ids = [uid for uid, _ in uavs] if tracks and n_groups > 0 else []  # (no tracks: nothing to assign)
         if tracks and self.id in ids and n_groups > 0:
             groups = group_targets(np.array([t.x[:2] for t in tracks]), n_groups)
-            chosen = assign_groups(np.array([xy for _, xy in uavs]), groups)
+            chosen = assign_groups(_xy([p for _, p in uavs]), groups)
             self.assignment = {ids[u]: tuple(tracks[i].id for i in groups[g].members) for u, g in sorted(chosen.items())}
             mine = self.assignment.get(self.id)
             if mine is not None:

@@ -212,7 +212,7 @@ def test_the_segment_sums_kernel_equals_numpy(impl: str) -> None:
     for trial in range(300):
         world, q, mask, grid = _segment_case(rng, trial)
         got, want = (np.empty(5), np.empty((5, 2))), (np.empty(5), np.empty((5, 2)))
-        getattr(IMPLS[impl], "segment_sums")(world, q, mask, grid.cell_m, *grid.size_m, *got)
+        IMPLS[impl].segment_sums(world, q, mask, grid.cell_m, *grid.size_m, *got)
         kernels.NUMPY["segment_sums"](world, q, mask, grid.cell_m, *grid.size_m, *want)
         assert got[0].tobytes() == want[0].tobytes() and got[1].tobytes() == want[1].tobytes(), trial
         points.add(world.shape[1])

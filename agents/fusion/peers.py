@@ -23,8 +23,9 @@ and the records some peer lacks, not with records x peers.
   minimum. A record some peer sent above its watermark takes the exact
   per-peer rule instead, and so does every record while at most
   ``EXACT_PEERS`` peers are live (asking one or two peers costs less than
-  sorting their columns: ``outgoing`` took 0.44 s of a default mission, 0.25 s so). Only records above the least watermark of their
-  origin's peers are looked at, and none at all when the bundle has no room
+  sorting their columns: ``outgoing`` took 0.44 s of a default mission,
+  0.25 s so). Only records above the least watermark of their origin's
+  peers are looked at, and none at all when the bundle has no room
   left for a record (a big swarm's digest can fill the budget on its own).
 
 Pure: no I/O, no clock, no random state; every iteration whose order could
