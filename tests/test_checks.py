@@ -75,6 +75,39 @@ def test_a_bundle_that_cannot_be() -> None:
     }
     got = {name: _cause(checks.check_bundle, b, FACTS, 10) for name, (b, _) in cases.items()}
     assert got == {name: cause for name, (_, cause) in cases.items()}
+    _hosted_agents_check_as_if_alone([ok, *(b for b, _ in cases.values())])
+
+
+def _error(fn: object, *args: object) -> tuple[str, str] | None:
+    try:
+        fn(*args)  # type: ignore[operator]
+    except WireError as e:
+        return e.cause, e.detail
+    return None
+
+
+def _hosted_agents_check_as_if_alone(bundles: list) -> None:  # type: ignore[type-arg]
+    """Agents hosted in one process check a bundle's body once between them
+    (``SharedDecodes.check_bundle``): each still gets check_bundle's verdict
+    at its own step, error and detail, every time it asks (the body's
+    verdict cached, its error raised afresh)."""
+    from swarm.drivers.runtime.common import SharedDecodes
+    from swarm.protocol import wire
+
+    shared = SharedDecodes()
+    payloads, decoded = [], []
+    for b in bundles:
+        payload = wire.encode_radio(b, 0.0)
+        if _error(wire.decode, "radio", payload) is None:  # (the wire refuses some before any check)
+            payloads.append(payload)
+            decoded.append(wire.decode("radio", payload)[0])
+    verdicts = set()
+    for now in (10, 0, 10, checks.AHEAD_STEPS + 30):  # agents at different steps, one asking twice
+        for payload, b in zip(payloads, decoded):
+            want = _error(checks.check_bundle, b, FACTS, now)
+            assert _error(shared.check_bundle, payload, b, FACTS, now) == want
+            verdicts.add(None if want is None else want[0])
+    assert verdicts == {None, "stranger", "ahead", "shape", "outside"}
 
 
 def test_a_final_map_or_command_or_stop_that_cannot_be() -> None:

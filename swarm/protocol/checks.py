@@ -109,10 +109,20 @@ def _digest(digest: Digest, facts: RunFacts, bundle_step: int) -> None:
 
 
 def check_bundle(bundle: RadioBundle, facts: RunFacts, now: int) -> None:
-    """A radio bundle heard at step ``now``: its sender, step, pose, records,
-    digest and map cells."""
+    """A radio bundle heard at step ``now``: its sender and step
+    (:func:`check_bundle_head`), then its pose, records, digest and map
+    cells (:func:`check_bundle_body`, which ``now`` does not enter: agents
+    hosted in one process check a bundle's body once for them all)."""
+    check_bundle_head(bundle, facts, now)
+    check_bundle_body(bundle, facts)
+
+
+def check_bundle_head(bundle: RadioBundle, facts: RunFacts, now: int) -> None:
     _member(facts, bundle.sender, "sender")
     _step(facts, bundle.step, now, "bundle of")
+
+
+def check_bundle_body(bundle: RadioBundle, facts: RunFacts) -> None:
     _pose(facts, bundle.pose, f"{bundle.sender}'s pose")
     for rec in bundle.records:
         _record(rec, facts, bundle.step)

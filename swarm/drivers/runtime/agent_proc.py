@@ -223,7 +223,7 @@ class Agent:
             if got is None:
                 continue
             bundle, sent_wall_s = got
-            if not self._sane(bundle):
+            if not self._sane(bundle, s.payload):
                 continue
             self.greeted.add(bundle.sender)
             if sent_wall_s > 0:
@@ -256,11 +256,17 @@ class Agent:
         its first step or while it rejoins (it may be joining a run at any step) the mission's end."""
         return self.step if self.step >= 0 and not self.presence.away else self.facts.steps
 
-    def _sane(self, bundle: RadioBundle) -> bool:
+    def _sane(self, bundle: RadioBundle, payload: bytes) -> bool:
         """A bundle this run can have sent, newer than its sender's last (a
         peer sends one bundle a step, in order: an older or equal step is a
-        replay or a duplicate)."""
-        if not self.bad.sane("radio", checks.check_bundle, bundle, self.facts, self._now_step()):
+        replay or a duplicate). Hosted agents check its body once between
+        them (``SharedDecodes.check_bundle``), each its head against its own step."""
+        shared, now = self.bad.shared, self._now_step()
+        if shared is None:
+            ok = self.bad.sane("radio", checks.check_bundle, bundle, self.facts, now)
+        else:
+            ok = self.bad.sane("radio", shared.check_bundle, payload, bundle, self.facts, now)
+        if not ok:
             return False
         last = self.held.get(bundle.sender, -1)
         if bundle.step <= last:

@@ -9,13 +9,15 @@ import math
 import resource
 import signal
 import sys
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable
 
 from swarm.bus.base import Bus, Sample, Subscription
 from swarm.core.memo import keep
 from swarm.drivers.runtime.admission import FLOOD, Gate, Watch
-from swarm.protocol import keys, wire
+from swarm.protocol import checks, keys, wire
+from swarm.protocol.records import RadioBundle
 
 log = logging.getLogger(__name__)
 STEP_TIMEOUT_S = 30.0  # a lockstep wait longer than this is a failure, not a slow step
@@ -44,6 +46,25 @@ class SharedDecodes:
 
     def __init__(self) -> None:
         self._seen: dict[bytes, Any] = {}
+        self._bodies: OrderedDict[bytes, tuple[str, str] | None] = OrderedDict()  # payload -> what checks.check_bundle_body said
+
+    def check_bundle(self, payload: bytes, bundle: RadioBundle, facts: checks.RunFacts, now: int) -> None:
+        """:func:`checks.check_bundle` of the bundle ``payload`` decoded to, at
+        step ``now``: its head for each agent that asks, its body once for
+        the agents hosted here (they share the scenario, so the facts); the
+        same WireError, raised afresh, for each."""
+        checks.check_bundle_head(bundle, facts, now)
+        if payload not in self._bodies:
+            try:
+                checks.check_bundle_body(bundle, facts)
+                verdict = None
+            except wire.WireError as e:
+                verdict = (e.cause, e.detail)
+            keep(self._bodies, payload, verdict, self.LIMIT)
+        else:
+            verdict = self._bodies[payload]
+        if verdict is not None:
+            raise wire.WireError(*verdict)
 
     def decode(self, payload: bytes) -> Any:
         got = self._seen.get(payload)
