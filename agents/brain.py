@@ -165,8 +165,8 @@ class AgentBrain:
         tracks, uavs = self._view(step, pose)
         self.assignment = {}
         n_groups = _trackers(len(uavs), self.sc.tracking.min_searchers)
-        ids = [uid for uid, _ in uavs] if tracks and n_groups > 0 else []  # (no tracks: nothing to assign)
-        if tracks and self.id in ids and n_groups > 0:
+        ids = [uid for uid, _ in uavs] if tracks and n_groups > 0 else []  # (none: nothing to assign)
+        if self.id in ids:
             groups = group_targets(np.array([t.x[:2] for t in tracks]), n_groups)
             chosen = assign_groups(_xy([p for _, p in uavs]), groups)
             self.assignment = {ids[u]: tuple(tracks[i].id for i in groups[g].members) for u, g in sorted(chosen.items())}

@@ -51,7 +51,10 @@ class LatencyTally:
         return f"LatencyTally({len(self)} latencies in {len(self.counts)} buckets)"
 
     def add(self, latency_s: float) -> None:
-        b = bucket(latency_s)
+        self.add_bucket(bucket(latency_s))
+
+    def add_bucket(self, b: int) -> None:
+        """:meth:`add` of a latency whose bucket is known (a fixed link's, once for all)."""
         self.counts[b] = self.counts.get(b, 0) + 1
 
     def merge(self, other: LatencyTally) -> None:

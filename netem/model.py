@@ -124,14 +124,20 @@ class LinkTally:
     latency: LatencyTally = field(default_factory=LatencyTally)  # of first copies, in bounded memory
 
     def record(self, decision: Decision, size_bytes: int) -> None:
+        if decision.delivered:
+            self.record_delivery(size_bytes, latency_bucket(decision.latency_s), decision.copies == 2)
+        else:
+            self.sent += 1
+            self.bytes_sent += size_bytes
+            self.dropped[decision.cause] += 1  # type: ignore[index]
+
+    def record_delivery(self, size_bytes: int, bucket_index: int, duplicated: bool = False) -> None:
+        """:meth:`record` of a delivered message whose latency's bucket is known."""
         self.sent += 1
         self.bytes_sent += size_bytes
-        if decision.delivered:
-            self.delivered += 1
-            self.duplicated += decision.copies == 2
-            self.latency.add(decision.latency_s)
-        else:
-            self.dropped[decision.cause] += 1  # type: ignore[index]
+        self.delivered += 1
+        self.duplicated += duplicated
+        self.latency.add_bucket(bucket_index)
 
     def add(self, other: LinkTally) -> None:
         for key in _COUNTS:
@@ -309,12 +315,7 @@ class LinkModel:
                 out.append(self.decide(sender, r, seq, t_s, size_bytes, d))
                 continue
             link.last_seq, link.last = seq, fixed
-            tally = link.tally  # LinkTally.record of a delivery of one copy
-            tally.sent += 1
-            tally.bytes_sent += size_bytes
-            tally.delivered += 1
-            counts = tally.latency.counts
-            counts[link.fixed_bucket] = counts.get(link.fixed_bucket, 0) + 1
+            link.tally.record_delivery(size_bytes, link.fixed_bucket)
             out.append(fixed)
         return out
 

@@ -201,6 +201,23 @@ def _segment_case(rng: np.random.Generator, trial: int) -> tuple:
     return world, q, mask, grid
 
 
+def _naive_segment_sums(world: np.ndarray, q: np.ndarray, mask: np.ndarray | None, grid: Grid) -> tuple:
+    """The segment sums point by point in plain Python: the map's value (times the mask) at each point on the map."""
+    import math
+
+    scores, sums = [], []
+    for seg in world.tolist():
+        total = 0.0
+        for x, y in seg:
+            if 0.0 <= x < grid.size_m[0] and 0.0 <= y < grid.size_m[1]:
+                iy = min(math.floor(y / grid.cell_m), grid.ny - 1)
+                ix = min(math.floor(x / grid.cell_m), grid.nx - 1)
+                total += float(q[iy, ix]) * (1.0 if mask is None else float(mask[iy, ix]))
+        scores.append(total)
+        sums.append([math.fsum(p[0] for p in seg), math.fsum(p[1] for p in seg)])
+    return np.array(scores), np.array(sums)
+
+
 @pytest.mark.parametrize("impl", IMPLS)
 def test_the_segment_sums_kernel_equals_numpy(impl: str) -> None:
     """The goal vector's reductions (numpy's pairwise sum of each segment's
@@ -215,6 +232,10 @@ def test_the_segment_sums_kernel_equals_numpy(impl: str) -> None:
         IMPLS[impl].segment_sums(world, q, mask, grid.cell_m, *grid.size_m, *got)
         kernels.NUMPY["segment_sums"](world, q, mask, grid.cell_m, *grid.size_m, *want)
         assert got[0].tobytes() == want[0].tobytes() and got[1].tobytes() == want[1].tobytes(), trial
+        if trial < 60:  # and both are the sums they name (a point at a time, to rounding)
+            naive = _naive_segment_sums(world, q, mask, grid)
+            assert np.allclose(got[0], naive[0], rtol=1e-12, atol=1e-12), trial
+            assert np.allclose(got[1], naive[1], rtol=1e-12, atol=1e-9), trial
         points.add(world.shape[1])
         off_map += bool(((world < 0) | (world[..., :1] >= grid.size_m[0])).any())
     assert min(points) < 128 < max(points) and off_map > 30

@@ -378,12 +378,9 @@ class Replay:
         if at != step - 1:
             return [], []
         uavs = []
-        store, oldest = self.store, step - 1 - timeout_steps
-        for origin, seqs in sorted(store.seqs.items()):
-            rec = store.records[(origin, seqs[-1])] if seqs else None  # the newest, usually of a step before
-            if rec is not None and rec.step >= step:
-                rec = store.newest_before(origin, step)
-            if rec is not None and rec.step >= oldest:
+        for origin in sorted(self.store.seqs):
+            rec = self.store.newest_before(origin, step)
+            if rec is not None and rec.step >= step - 1 - timeout_steps:
                 uavs.append((origin, rec.pose))
         return tracks, uavs
 

@@ -45,12 +45,7 @@ class Grid:
 
     def index_of(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(iy, ix) of the cells holding the points, clipped onto the grid."""
-        # np.clip's values, without its Python-level wrapper (a hot path of the guidance)
-        ix = np.floor(np.asarray(x_m) / self.cell_m).astype(np.intp)
-        np.minimum(np.maximum(ix, 0, out=ix), self.nx - 1, out=ix)
-        iy = np.floor(np.asarray(y_m) / self.cell_m).astype(np.intp)
-        np.minimum(np.maximum(iy, 0, out=iy), self.ny - 1, out=iy)
-        return iy, ix
+        return cell_indices(x_m, y_m, self.cell_m, self.nx, self.ny)
 
     def window(
         self, centre_xy: tuple[float, float], radius_m: float
@@ -65,3 +60,15 @@ class Grid:
         iy0 = max(math.floor((cy - radius_m) / cell), 0)
         iy1 = min(math.ceil((cy + radius_m) / cell) + 1, ny)
         return slice(iy0, max(iy1, iy0)), slice(ix0, max(ix1, ix0))
+
+
+def cell_indices(x_m: np.ndarray, y_m: np.ndarray, cell_m: float, nx: int, ny: int) -> tuple[np.ndarray, np.ndarray]:
+    """(iy, ix) of the cells of side ``cell_m`` holding the points, clipped
+    onto an ``ny`` x ``nx`` grid (:meth:`Grid.index_of`, and the numpy
+    version of the goal vector's kernel)."""
+    # np.clip's values, without its Python-level wrapper (a hot path of the guidance)
+    ix = np.floor(np.asarray(x_m) / cell_m).astype(np.intp)
+    np.minimum(np.maximum(ix, 0, out=ix), nx - 1, out=ix)
+    iy = np.floor(np.asarray(y_m) / cell_m).astype(np.intp)
+    np.minimum(np.maximum(iy, 0, out=iy), ny - 1, out=iy)
+    return iy, ix

@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarm.core.grid import cell_indices
+
 try:
     from swarm.core import _kernels as _kernels  # "as": kalman takes its Kalman steps from here too
 except ImportError:  # built without a C compiler: numpy, the same bits
@@ -127,10 +129,7 @@ def _segment_sums(world: np.ndarray, q: np.ndarray, mask: np.ndarray | None, cel
     of its points' x and y: the reductions of ``guidance.goal_vector``."""
     x, y = world[..., 0], world[..., 1]
     on_map = (x >= 0) & (y >= 0) & (x < size_x) & (y < size_y)
-    ix = np.floor(x / cell_m).astype(np.intp)  # Grid.index_of's cells
-    np.minimum(np.maximum(ix, 0, out=ix), q.shape[1] - 1, out=ix)
-    iy = np.floor(y / cell_m).astype(np.intp)
-    np.minimum(np.maximum(iy, 0, out=iy), q.shape[0] - 1, out=iy)
+    iy, ix = cell_indices(x, y, cell_m, q.shape[1], q.shape[0])
     flat = iy * q.shape[1] + ix  # one flat index: the same cells as q[iy, ix]
     sampled = q.take(flat) if mask is None else q.take(flat) * mask.take(flat)
     np.add.reduce(np.where(on_map, sampled, 0.0), axis=1, out=scores)
