@@ -177,3 +177,12 @@ async def test_alive_now_names_the_tokens_alive() -> None:
     token.undeclare()
     assert await bus.alive_now("swarm/r/alive/world") == []
     assert await bus.alive_now("swarm/*/alive/world") == ["swarm/other/alive/world"]
+
+
+async def test_memory_bus_knows_whether_a_key_has_a_subscriber() -> None:
+    bus = MemoryBus()
+    assert not bus.has_subscriber("swarm/r/obs/uav-1")
+    bus.subscribe("swarm/r/obs/uav-2")
+    assert not bus.has_subscriber("swarm/r/obs/uav-1")
+    bus.subscribe("swarm/*/obs/**")
+    assert bus.has_subscriber("swarm/r/obs/uav-1") and not bus.has_subscriber("swarm/r/cmd/uav-1")

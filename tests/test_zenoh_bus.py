@@ -294,3 +294,20 @@ async def test_a_droppable_put_drops_on_congestion_and_the_others_block(zenoh_bu
     a.put("swarm/test/cc/cmd", b"command")
     assert a._publishers["swarm/test/cc/view"].congestion_control == zenoh.CongestionControl.DROP
     assert a._publishers["swarm/test/cc/cmd"].congestion_control == zenoh.CongestionControl.BLOCK
+
+
+async def test_has_subscriber_is_the_routers_word(zenoh_bus_factory: BusFactory) -> None:
+    """False while nobody subscribes; true once another client's subscription
+    has reached this session through the router, and a put then arrives."""
+    a, b = zenoh_bus_factory(), zenoh_bus_factory()
+    key = "swarm/test-heard/obs/uav-1"
+    assert not a.has_subscriber(key)
+    await asyncio.sleep(0.5)  # the publisher's interest answered: still nobody
+    assert not a.has_subscriber(key)
+    sub = b.subscribe("swarm/test-heard/obs/*", maxsize=4, overflow=Overflow.DROP_NEWEST)
+    async with asyncio.timeout(10):
+        while not a.has_subscriber(key):  # noqa: ASYNC110 (a status, not an event)
+            await asyncio.sleep(0.01)
+    assert not a.has_subscriber("swarm/test-heard/cmd/uav-1")
+    a.put(key, b"obs")
+    assert (await sub.get(timeout_s=10)).payload == b"obs"

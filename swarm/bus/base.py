@@ -110,6 +110,12 @@ class Bus(ABC):
         may drop it rather than slow the sender (what a watcher is sent)."""
 
     @abstractmethod
+    def has_subscriber(self, key: str) -> bool:
+        """Whether a subscription matching ``key`` is known here now (over
+        Zenoh: the publisher's matching status, as this session's router has
+        told it): a put on ``key`` then reaches someone."""
+
+    @abstractmethod
     def subscribe(
         self,
         key_expr: str,

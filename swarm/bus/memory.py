@@ -50,6 +50,9 @@ class MemoryBus(Bus):
             if key_matches(expr, key) and (admit is None or admit(key, payload)):
                 sub.offer(Sample(key, payload))
 
+    def has_subscriber(self, key: str) -> bool:
+        return any(key_matches(expr, key) for expr, _, _ in self._subs)
+
     def subscribe(
         self,
         key_expr: str,

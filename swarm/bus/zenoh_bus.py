@@ -113,12 +113,20 @@ class ZenohBus(Bus):
         """Reliable, and blocking on congestion (a lockstep message must not be
         lost); ``droppable``: dropped on congestion instead (a stuck viewer
         must not stall the world)."""
+        self._publisher(key, droppable).put(payload)
+
+    def _publisher(self, key: str, droppable: bool = False) -> Any:
+        """The key's publisher, declared at its first use (its congestion
+        control is the first use's)."""
         pub = self._publishers.get(key)
         if pub is None:
             congestion = zenoh.CongestionControl.DROP if droppable else zenoh.CongestionControl.BLOCK
             pub = self.session.declare_publisher(key, congestion_control=congestion, reliability=zenoh.Reliability.RELIABLE)
             self._publishers[key] = pub
-        pub.put(payload)
+        return pub
+
+    def has_subscriber(self, key: str) -> bool:
+        return bool(self._publisher(key).matching_status.matching)
 
     def _handoff(self, sub: Subscription, sample: Sample) -> None:
         """Runs on a Zenoh thread: hand over to the loop, never block. Samples

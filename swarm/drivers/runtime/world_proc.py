@@ -64,6 +64,7 @@ log = logging.getLogger(__name__)
 PROGRESS_EVERY_S = 0.05  # the launcher's progress line and test conditions need no more
 FINAL_TIMEOUT_S = 10.0  # for the final maps: a swarm of processes on a loaded machine takes seconds
 REFUSAL_LINGER_S = 0.5
+LISTEN_POLL_S = 0.01  # how often the start-up looks whether the agents' subscriptions have reached us
 LAUNCHER_POLL_S = 0.5  # how often the start-up looks whether the launcher's process is still there
 DONE = "done"  # the reason of the world's own stop message
 STEPPED_KEPT = 1 << 16  # steps of "who stepped" kept: a UAV frozen longer than this waits for nobody
@@ -193,12 +194,23 @@ class WorldProcess:
         try:
             await wait_for(self.notify, self._everyone_here, STARTUP_TIMEOUT_S, lambda: f"{missing()} to come alive",
                            LAUNCHER_POLL_S)
+            await self._await_listening(self.uavs)
         except Refused as e:
             self.bus.put(keys.ctl(self.run), wire.encode_ctl(CtlMessage("stop", 0, f"refused: {e}")))
             await asyncio.sleep(REFUSAL_LINGER_S)  # a session closed at once may drop what it has just put
             raise
         finally:
             hint.cancel()
+
+    async def _await_listening(self, uids: list[str]) -> None:
+        """Until the router has told this session of each agent's subscription
+        to its observations. An agent subscribes before it declares its token,
+        but the two travel apart through linked routers, and an observation
+        put before the subscription is known reaches nobody: the lockstep
+        would wait for its command until the step's timeout."""
+        deaf = lambda: [u for u in uids if not self.bus.has_subscriber(keys.obs(self.run, u))]  # noqa: E731
+        await wait_for(self.notify, lambda: not deaf() or self.stop.is_set(), STARTUP_TIMEOUT_S,
+                       lambda: f"the subscriptions of {deaf()} to their observations", LISTEN_POLL_S)
 
     def _expected(self) -> set[str]:
         """Who must be alive before step 0: every agent, and the launcher that started us."""
@@ -262,7 +274,8 @@ class WorldProcess:
         self.members.update()
         bodies = self.side.world.state.uavs
         return [u for u in self.uavs if not bodies[u].alive and not self.side.plan.away(u, k)
-                and u in self.members.alive and not any(e.uav == u for e in self.side.plan.at(k))]
+                and u in self.members.alive and not any(e.uav == u for e in self.side.plan.at(k))
+                and self.bus.has_subscriber(keys.obs(self.run, u))]  # (_await_listening)
 
     def _ask_launcher(self, e: FaultEvent) -> None:
         """The launcher does to the process what the schedule says (its ``ctl`` op ``fault``)."""
@@ -284,6 +297,7 @@ class WorldProcess:
 
             await wait_for(self.notify, back, STARTUP_TIMEOUT_S,
                            lambda: f"{uid} to restart (started by hand? start its agent again)")
+            await self._await_listening([uid])
 
     async def _lockstep(self) -> None:
         """The lockstep steps, pipelined: once step k's commands are in and
