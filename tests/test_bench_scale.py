@@ -37,3 +37,4 @@ def test_zenoh_scale_figures_come_from_real_runs() -> None:
     assert got["scale_realtime_ticks_due"] == 10 and 8 <= got["scale_realtime_ticks"] <= 10
     assert 0.0 <= got["scale_realtime_tick_lateness_p99_ms"] < 3000.0
     assert 0.0 < got["scale_realtime_radio_latency_p50_ms"] <= got["scale_realtime_radio_latency_p99_ms"]
+    assert 0.0 <= got["scale_realtime_radio_wait_p50_ms"] <= got["scale_realtime_radio_wait_p99_ms"]

@@ -311,3 +311,23 @@ async def test_has_subscriber_is_the_routers_word(zenoh_bus_factory: BusFactory)
     assert not a.has_subscriber("swarm/test-heard/cmd/uav-1")
     a.put(key, b"obs")
     assert (await sub.get(timeout_s=10)).payload == b"obs"
+
+
+async def test_a_sample_is_stamped_when_it_reaches_the_process(zenoh_bus_factory: BusFactory) -> None:
+    """``arrived_s``: the wall clock on Zenoh's callback, after the put and
+    before the loop hands the sample out (the realtime radio's latency is
+    put to arrival, its wait arrival to the agent's taking it)."""
+    a, b = zenoh_bus_factory(), zenoh_bus_factory()
+    key = "swarm/test-stamp/radio/uav-1"
+    warm = await wait_routed(a, b, key)
+    warm.drain()
+    put_s = time.time()
+    a.put(key, b"bundle")
+    async with asyncio.timeout(10):
+        while not len(warm):  # noqa: ASYNC110 (a queue's length, not an event)
+            await asyncio.sleep(0.005)
+    await asyncio.sleep(0.3)  # the sample waits in the queue, already stamped
+    got = await warm.get(timeout_s=10)
+    taken_s = time.time()
+    assert got.payload == b"bundle"
+    assert put_s <= got.arrived_s <= taken_s - 0.3

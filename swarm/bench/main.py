@@ -28,8 +28,8 @@ noisy. Keys (later work adds its own):
   world's router) over the plain one, medians of ``SECURE_PAIRS`` runs of
   each taken in turn; ``secure_lockstep_wall_s`` the secured median;
 - ``radio_latency_p50_ms`` / ``radio_latency_p99_ms``: radio bundle latency
-  (sender's publish to the receiver's event loop) from the agents' own
-  counters, in realtime mode on a 15 s mission;
+  (the sender's put to the bundle's arrival in the receiver's process) from
+  the agents' own counters, in realtime mode on a 15 s mission;
 - ``netem_decision_us``: one link decision of the ``contested`` profile
   (every impairment on); ``netem_decision_ideal_us`` with every one off;
 - ``netem_on_vs_off_wall_ratio``: the default mission in process with the

@@ -21,7 +21,10 @@ and ``..._hosted`` the same.
 
 Then the largest n in realtime mode for ``REALTIME_S`` seconds, ``HOSTED``
 UAVs a process, gives ``scale_realtime_radio_latency_p50_ms`` / ``_p99_ms``
-(the worst agent's, publish to the receiver's event loop) and
+(the worst agent's, a bundle's put to its arrival in the receiver's
+process), ``scale_realtime_radio_wait_p50_ms`` / ``_p99_ms`` (the worst
+agent's, from that arrival to the receiving agent's taking it: the time it
+waits while the process runs its hosted agents' steps) and
 ``scale_realtime_tick_lateness_p99_ms`` (how late the world's ticks began
 against their schedule), with ``scale_realtime_ticks`` run of the
 ``scale_realtime_ticks_due`` due.
@@ -99,6 +102,8 @@ def zenoh_scale_figures(sizes: tuple[int, ...] = SIZES, lockstep_s: float = LOCK
         "scale_zenoh_startup_s_hosted": h["runtime"]["startup_s"],
         "scale_realtime_radio_latency_p50_ms": r["radio_latency_p50_ms"],
         "scale_realtime_radio_latency_p99_ms": r["radio_latency_p99_ms"],
+        "scale_realtime_radio_wait_p50_ms": r["radio_wait_p50_ms"],
+        "scale_realtime_radio_wait_p99_ms": r["radio_wait_p99_ms"],
         "scale_realtime_tick_lateness_p99_ms": r.get("tick_lateness_p99_ms"),
         "scale_realtime_ticks": r.get("ticks"),
         "scale_realtime_ticks_due": int(round(realtime_s / sc.mission.dt_s)),

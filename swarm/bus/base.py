@@ -37,6 +37,7 @@ class Sample:
     key: str
     payload: bytes
     alive: bool = True  # liveliness samples: False when the token went away
+    arrived_s: float = 0.0  # wall clock when it reached this process (Zenoh's callback); 0: not stamped
 
 
 class Subscription:

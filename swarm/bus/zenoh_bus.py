@@ -18,6 +18,7 @@ import asyncio
 import json
 import logging
 import threading
+import time
 from collections import deque
 from typing import Any, Mapping, Sequence
 
@@ -163,9 +164,10 @@ class ZenohBus(Bus):
         sub = Subscription(maxsize, overflow, notify)
 
         def handler(s: zenoh.Sample) -> None:
+            arrived_s = time.time()
             key, payload = str(s.key_expr), s.payload.to_bytes()
             if admit is None or admit(key, payload):
-                self._handoff(sub, Sample(key, payload))
+                self._handoff(sub, Sample(key, payload, True, arrived_s))
 
         self._declared.append(self.session.declare_subscriber(key_expr, handler))
         self._subs.append(sub)

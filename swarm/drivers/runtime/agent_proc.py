@@ -167,7 +167,8 @@ class Agent:
         self.held: dict[str, int] = {}  # peer -> newest step of its bundles received
         self._awaited: tuple[int, str | None] = (-1, None)  # (observation's step, a peer whose bundle it lacked)
         self.greeted: set[str] = set()  # peers heard on their radio keys (a greeting or a bundle)
-        self.latency = LatencyTally()  # realtime: the radio's wall-clock latency, bounded (netem.latency)
+        self.latency = LatencyTally()  # realtime: a bundle's put to its arrival in this process (netem.latency)
+        self.waits = LatencyTally()  # realtime: its arrival to this agent's taking it (the event loop's queue)
         self.busy_s = 0.0  # time spent stepping (brain, encode, publish), for the runtime counters
         self.step = -1
         self.last_seq: int | None = None  # the number of its last record
@@ -227,7 +228,9 @@ class Agent:
                 continue
             self.greeted.add(bundle.sender)
             if sent_wall_s > 0:
-                self.latency.add(max(0.0, now - sent_wall_s))
+                arrived_s = s.arrived_s or now
+                self.latency.add(max(0.0, arrived_s - sent_wall_s))
+                self.waits.add(max(0.0, now - arrived_s))
             self.held[bundle.sender] = bundle.step
             self.unfiled.append((bundle, sent_wall_s, wire.radio_size(len(s.payload), sent_wall_s)))
         self._file()
@@ -504,9 +507,10 @@ class Agent:
             "radio_latency_n": float(len(self.latency)), "busy_s": self.busy_s, "prepared_steps": float(self.prepared_n),
             "max_rss_mib": max_rss_mib(),
         }
-        if len(self.latency):
-            lat = self.latency.quantiles({"p50": 0.5, "p99": 0.99})
-            stats.update(radio_latency_p50_ms=1e3 * (lat["p50"] or 0.0), radio_latency_p99_ms=1e3 * (lat["p99"] or 0.0))
+        for name, tally in (("radio_latency", self.latency), ("radio_wait", self.waits)):
+            if len(tally):
+                at = tally.quantiles({"p50": 0.5, "p99": 0.99})
+                stats.update({f"{name}_p50_ms": 1e3 * (at["p50"] or 0.0), f"{name}_p99_ms": 1e3 * (at["p99"] or 0.0)})
         held = self._held()
         comm = counters_to_wire(self.radio.counters)
         q = self.stepped_q if self.prepared > self.step and self.stepped_q is not None else self.brain.belief.q

@@ -478,13 +478,18 @@ def _lateness(late_ms: list[float]) -> dict[str, float | None]:
 
 
 def _latency(finals: dict[str, FinalMessage]) -> dict[str, float | None]:
-    """Radio latency percentiles over the agents (the worst agent's p50 and p99)."""
-    p50 = [f.stats["radio_latency_p50_ms"] for f in finals.values() if "radio_latency_p50_ms" in f.stats]
-    p99 = [f.stats["radio_latency_p99_ms"] for f in finals.values() if "radio_latency_p99_ms" in f.stats]
-    return {
-        "radio_latency_p50_ms": max(p50) if p50 else None,
-        "radio_latency_p99_ms": max(p99) if p99 else None,
-    }
+    """Realtime radio percentiles over the agents, the worst agent's p50 and
+    p99: ``radio_latency`` from a bundle's put to its arrival in the
+    receiver's process (what the links cost), ``radio_wait`` from there to
+    the receiving agent's taking it (its event loop's queue: a process busy
+    with its own steps, or hosting several agents, makes a bundle wait)."""
+    out: dict[str, float | None] = {}
+    for name in ("radio_latency", "radio_wait"):
+        for q in ("p50", "p99"):
+            key = f"{name}_{q}_ms"
+            got = [f.stats[key] for f in finals.values() if key in f.stats]
+            out[key] = max(got) if got else None
+    return out
 
 
 async def run_world(
