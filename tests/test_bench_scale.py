@@ -38,3 +38,5 @@ def test_zenoh_scale_figures_come_from_real_runs() -> None:
     assert 0.0 <= got["scale_realtime_tick_lateness_p99_ms"] < 3000.0
     assert 0.0 < got["scale_realtime_radio_latency_p50_ms"] <= got["scale_realtime_radio_latency_p99_ms"]
     assert 0.0 <= got["scale_realtime_radio_wait_p50_ms"] <= got["scale_realtime_radio_wait_p99_ms"]
+    assert got["scale_realtime_radio_netem_dropped"] == 0  # ideal links
+    assert got["scale_realtime_radio_unheard"] == 0  # and the bus loses nothing: every put reached each peer's netem

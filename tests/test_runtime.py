@@ -156,3 +156,4 @@ async def test_realtime_mode_ticks_on_the_wall_clock(tmp_path: Path) -> None:
     rt = summary["runtime"]  # measured latencies (their size is swarm bench's: radio_latency_p50_ms)
     assert rt["radio_latency_p50_ms"] is not None and 0 < rt["radio_latency_p50_ms"] <= rt["radio_latency_p99_ms"]
     assert rt["radio_wait_p50_ms"] is not None and 0 <= rt["radio_wait_p50_ms"] <= rt["radio_wait_p99_ms"]
+    assert rt["radio_bundles_put"] == 2 * 20 and summary["comm"]["sent"] == 2 * 20  # each UAV's 20 reached its peer

@@ -27,7 +27,10 @@ agent's, from that arrival to the receiving agent's taking it: the time it
 waits while the process runs its hosted agents' steps) and
 ``scale_realtime_tick_lateness_p99_ms`` (how late the world's ticks began
 against their schedule), with ``scale_realtime_ticks`` run of the
-``scale_realtime_ticks_due`` due.
+``scale_realtime_ticks_due`` due, and ``scale_realtime_radio_unheard``, the
+bundles lost on the way (put, never reaching a peer's netem: 0 when the bus
+loses nothing), beside ``scale_realtime_radio_netem_dropped``, those netem
+dropped on purpose (none on this mission's ideal links).
 """
 
 from __future__ import annotations
@@ -76,6 +79,16 @@ def _memory(summary: dict[str, Any], per_process: int) -> tuple[float, float]:
     return max(per_host), sum(per_host) + rt["world_max_rss_mib"]
 
 
+def _unheard(summary: dict[str, Any], n: int) -> int | None:
+    """Bundles put that no peer's netem heard of: every agent's puts to each
+    of its n - 1 peers, less the arrivals netem decided on (its ``sent``,
+    counted where the bundle arrives). None when a UAV died (its peers' share
+    of its puts is then not n - 1)."""
+    if summary["died"]:
+        return None
+    return int(summary["runtime"]["radio_bundles_put"]) * (n - 1) - int(summary["comm"]["sent"])
+
+
 def zenoh_scale_figures(sizes: tuple[int, ...] = SIZES, lockstep_s: float = LOCKSTEP_S,
                         realtime_s: float = REALTIME_S, hosted: int = HOSTED) -> dict[str, Any]:
     """The figures of the module's docstring."""
@@ -93,7 +106,8 @@ def zenoh_scale_figures(sizes: tuple[int, ...] = SIZES, lockstep_s: float = LOCK
         h = _summary(fleet(big, lockstep_s), "lockstep", Path(tmp) / "lockstep-hosted", hosted)
         out["scale_zenoh_agent_max_rss_mib_hosted"], out["scale_zenoh_total_max_rss_mib_hosted"] = _memory(h, hosted)
         sc = fleet(big, realtime_s)
-        r = _summary(sc, "realtime", Path(tmp) / "realtime", hosted)["runtime"]
+        rs = _summary(sc, "realtime", Path(tmp) / "realtime", hosted)
+        r = rs["runtime"]
     out.update({
         "scale_zenoh_lockstep_realtime_factor": factor,
         "scale_zenoh_startup_s": startup,
@@ -107,5 +121,7 @@ def zenoh_scale_figures(sizes: tuple[int, ...] = SIZES, lockstep_s: float = LOCK
         "scale_realtime_tick_lateness_p99_ms": r.get("tick_lateness_p99_ms"),
         "scale_realtime_ticks": r.get("ticks"),
         "scale_realtime_ticks_due": int(round(realtime_s / sc.mission.dt_s)),
+        "scale_realtime_radio_unheard": _unheard(rs, big),
+        "scale_realtime_radio_netem_dropped": sum(rs["comm"]["dropped"].values()),
     })
     return out

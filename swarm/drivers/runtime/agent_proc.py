@@ -170,6 +170,7 @@ class Agent:
         self.latency = LatencyTally()  # realtime: a bundle's put to its arrival in this process (netem.latency)
         self.waits = LatencyTally()  # realtime: its arrival to this agent's taking it (the event loop's queue)
         self.busy_s = 0.0  # time spent stepping (brain, encode, publish), for the runtime counters
+        self.bundles_put = 0  # radio bundles of its steps put on the bus (against what its peers' netem heard)
         self.step = -1
         self.last_seq: int | None = None  # the number of its last record
         self.token: Token | None = None  # declared once every peer has been heard (_greet)
@@ -489,6 +490,7 @@ class Agent:
         puts = [(keys.cmd(self.run, self.id), wire.encode_cmd(CmdMessage(cmd, report))), (keys.radio(self.run, self.id), radio)]
         for key, payload in puts if self.mode == "lockstep" else puts[::-1]:
             self.bus.put(key, payload)
+        self.bundles_put += 1
         self.step = k
         self.presence.stepped()
         self.busy_s += time.perf_counter() - t0
@@ -505,7 +507,7 @@ class Agent:
     def _send_final(self) -> None:
         stats: dict[str, float] = {
             "radio_latency_n": float(len(self.latency)), "busy_s": self.busy_s, "prepared_steps": float(self.prepared_n),
-            "max_rss_mib": max_rss_mib(),
+            "max_rss_mib": max_rss_mib(), "bundles_put": float(self.bundles_put),
         }
         for name, tally in (("radio_latency", self.latency), ("radio_wait", self.waits)):
             if len(tally):
