@@ -7,7 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from swarm.core.metrics import binary_entropy_bits, gospa, mean_abs_difference, ospa
+from swarm.core import metrics
+from swarm.core.metrics import (
+    binary_entropy_bits,
+    gospa,
+    mean_abs_difference,
+    mean_abs_differences,
+    ospa,
+    pairwise_mean_abs_differences,
+)
 
 EMPTY = np.zeros((0, 2))
 # Two estimates near two of three targets; the third target is missed.
@@ -93,3 +101,30 @@ def test_mean_abs_difference() -> None:
     assert mean_abs_difference(a, b) == pytest.approx((0 + 1 + 1 + 0.5) / 4)
     with pytest.raises(ValueError, match=r"shapes differ: \(2, 2\) vs \(1, 2\)"):
         mean_abs_difference(a, b[:1])
+
+
+@pytest.mark.parametrize("shape", [(76, 128), (3, 5), (1, 1), (129, 257)])
+def test_mean_abs_differences_has_the_bits_of_one_pair_at_a_time(shape: tuple[int, int], monkeypatch: pytest.MonkeyPatch) -> None:
+    """The swarm's disagreement, vectorised, against the pair-by-pair loop it
+    replaced: equal bits (not approx), in chunks too (a small ROWS_BYTES)."""
+    rng = np.random.default_rng(7)
+    maps = [rng.random(shape) ** k for k in range(1, 12)]  # skewed values: rounding shows if the order changes
+    a = maps[0]
+    want = [mean_abs_difference(a, b) for b in maps[1:]]
+    assert mean_abs_differences(a, maps[1:]).tolist() == want
+    monkeypatch.setattr(metrics, "ROWS_BYTES", 8 * a.size * 3)  # three maps a pass, the last pass short
+    assert mean_abs_differences(a, maps[1:]).tolist() == want
+    assert mean_abs_differences(a, []).shape == (0,)
+    pairs = [mean_abs_difference(p, q) for i, p in enumerate(maps) for q in maps[i + 1 :]]
+    monkeypatch.undo()
+    assert pairwise_mean_abs_differences(maps).tolist() == pairs  # stacked once
+    monkeypatch.setattr(metrics, "ROWS_BYTES", 8 * a.size)
+    assert pairwise_mean_abs_differences(maps).tolist() == pairs  # map by map
+    assert pairwise_mean_abs_differences(maps[:1]).shape == (0,)
+
+
+def test_mean_abs_differences_refuses_another_shape() -> None:
+    with pytest.raises(ValueError, match=r"shapes differ: \(2, 2\) vs \(2, 3\)"):
+        mean_abs_differences(np.zeros((2, 2)), [np.zeros((2, 2)), np.zeros((2, 3))])
+    with pytest.raises(ValueError, match=r"shapes differ: \(2, 2\) vs \(2, 3\)"):
+        pairwise_mean_abs_differences([np.zeros((2, 2)), np.zeros((2, 3))])

@@ -18,6 +18,8 @@ Point sets are arrays of shape (k, 2) in metres; k may be 0.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from scipy.special import xlogy
 
@@ -89,3 +91,51 @@ def mean_abs_difference(a: np.ndarray, b: np.ndarray) -> float:
     if a.size == 0:
         return 0.0
     return float(np.mean(np.abs(a - b)))
+
+
+ROWS_BYTES = 1 << 25  # the scratch of one pass of mean_abs_differences (32 MiB): big maps go a few at a time
+
+
+def mean_abs_differences(a: np.ndarray, maps: Sequence[np.ndarray]) -> np.ndarray:
+    """``mean_abs_difference(a, b)`` for each b in ``maps``, the same bits
+    (each row's mean is numpy's pairwise sum of that row, as for one pair),
+    in one array pass per ``ROWS_BYTES`` of maps instead of a call per pair:
+    a swarm's pairwise disagreement is n (n - 1) / 2 of them every metric step."""
+    a = np.asarray(a, dtype=float)
+    for b in maps:
+        if np.shape(b) != a.shape:
+            raise ValueError(f"shapes differ: {a.shape} vs {np.shape(b)}")
+    if not maps or a.size == 0:
+        return np.zeros(len(maps))
+    flat, per = a.ravel(), max(1, ROWS_BYTES // (8 * a.size))
+    out = []
+    for i in range(0, len(maps), per):
+        rows = np.stack([np.asarray(b, dtype=float).ravel() for b in maps[i : i + per]])
+        np.subtract(rows, flat, out=rows)
+        out.append(np.abs(rows, out=rows).mean(axis=1))
+    return np.concatenate(out)
+
+
+def pairwise_mean_abs_differences(maps: Sequence[np.ndarray]) -> np.ndarray:
+    """``mean_abs_difference`` of every pair i < j of ``maps``, in the order
+    (0, 1), (0, 2) .. (1, 2) .., the same bits: the maps stacked once, each
+    one's differences to those after it one pass into a scratch array (when
+    the stack and the scratch fit in ``ROWS_BYTES``, else map by map)."""
+    n = len(maps)
+    if n < 2:
+        return np.zeros(0)
+    shape = np.shape(maps[0])
+    for b in maps:
+        if np.shape(b) != shape:
+            raise ValueError(f"shapes differ: {shape} vs {np.shape(b)}")
+    cells = int(np.prod(shape))
+    if 16 * n * cells > ROWS_BYTES:
+        return np.concatenate([mean_abs_differences(maps[i], maps[i + 1 :]) for i in range(n - 1)])
+    stack = np.stack([np.asarray(q, dtype=float).ravel() for q in maps])
+    scratch = np.empty((n - 1, cells))
+    out = []
+    for i in range(n - 1):
+        rows = scratch[: n - 1 - i]
+        np.subtract(stack[i + 1 :], stack[i], out=rows)
+        out.append(np.abs(rows, out=rows).mean(axis=1))
+    return np.concatenate(out)

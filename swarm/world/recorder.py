@@ -25,7 +25,7 @@ from swarm.config.ids import natural_key
 from swarm.config.types import Scenario
 from swarm.config.vocab import Runner, TimeMode
 from swarm.core.digests import map_sha256
-from swarm.core.metrics import binary_entropy_bits, mean_abs_difference, ospa
+from swarm.core.metrics import binary_entropy_bits, mean_abs_differences, ospa, pairwise_mean_abs_differences
 from swarm.protocol.messages import RADIO_KINDS, AgentReport
 from swarm.world.snapshots import Snapshot, SnapshotStrip
 from swarm.world.targets import scenario_targets
@@ -122,10 +122,10 @@ class Recorder:
 
     def _map_metrics(self, maps: dict[str, np.ndarray], oracle_q: np.ndarray) -> dict[str, float]:
         qs = list(maps.values())
-        pairs = [mean_abs_difference(a, b) for i, a in enumerate(qs) for b in qs[i + 1 :]]
+        pairs = pairwise_mean_abs_differences(qs)
         out = {
-            "map_disagreement": float(np.mean(pairs)) if pairs else 0.0,
-            "map_oracle_error": float(np.mean([mean_abs_difference(q, oracle_q) for q in qs])),
+            "map_disagreement": float(np.mean(pairs)) if len(pairs) else 0.0,
+            "map_oracle_error": float(np.mean(mean_abs_differences(oracle_q, qs))),
         }
         self._disagreement.append(out["map_disagreement"])
         self._oracle_error.append(out["map_oracle_error"])
@@ -199,7 +199,7 @@ class Recorder:
         reps = self.last_reports.values()
         final_error = None
         if final_maps and oracle_q is not None:
-            final_error = float(np.mean([mean_abs_difference(q, oracle_q) for _, q in sorted(final_maps.items())]))
+            final_error = float(np.mean(mean_abs_differences(oracle_q, [q for _, q in sorted(final_maps.items())])))
         return {
             "map_disagreement_mean": _mean(self._disagreement),
             "map_oracle_error_mean": _mean(self._oracle_error),
