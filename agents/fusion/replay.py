@@ -260,13 +260,25 @@ class Replay:
             self._take(bundle)
 
     def _take(self, bundle: RadioBundle) -> None:
-        """A heard bundle's pose and records, its digest already heard."""
+        """A heard bundle's pose and records, its digest already heard. (Once
+        per record heard and peer, 4032 times a step at 64 UAVs: the duplicate
+        test is :meth:`RecordStore.holds` inlined, and a sender's own record
+        that its digest covers, the usual one, has nothing for the peer book
+        to note, as :meth:`PeerBook.sent_by` would find.)"""
         sender, sent = bundle.sender, bundle.step
         self._note_pose(sender, sent, bundle.pose)
-        held, add, sent_by = self.store.records, self._add, self.book.sent_by
+        store, book = self.store, self.book
+        held, wm, above, sent_by, ix = store.records, store.wm, store.above, book.sent_by, book.ix
+        row = ix[sender]  # (the digest heard indexed it)
         for rec in bundle.records:
-            add(rec)
-            sent_by(sender, rec, (rec.origin, rec.seq) in held, sent)
+            origin, seq = rec.origin, rec.seq
+            if seq <= wm.get(origin, -1) or seq in above.get(origin, ()):
+                self.stats["duplicates"] += 1
+            else:
+                self._add_new(rec)
+            if origin == sender and seq <= book.W.item(row, ix[origin]):  # (ix: _add_new indexed a new origin)
+                continue
+            sent_by(sender, rec, (origin, seq) in held, sent)
 
     def observe(self, step: int, own: ObsRecord) -> list[str]:
         if own.origin != self.id or own.step != step:
@@ -410,10 +422,14 @@ class Replay:
 
     # -- adding a record ------------------------------------------------------
     def _add(self, rec: ObsRecord) -> None:
-        store, origin, step = self.store, rec.origin, rec.step
-        if store.holds(rec):
+        if self.store.holds(rec):
             self.stats["duplicates"] += 1
             return
+        self._add_new(rec)
+
+    def _add_new(self, rec: ObsRecord) -> None:
+        """:meth:`_add` of a record :meth:`RecordStore.holds` says is new."""
+        store, origin, step = self.store, rec.origin, rec.step
         self._note_pose(origin, step, rec.pose)
         base = self._kept.base
         if base is not None and step <= base[0]:
