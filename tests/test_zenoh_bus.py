@@ -331,32 +331,3 @@ async def test_a_sample_is_stamped_when_it_reaches_the_process(zenoh_bus_factory
     taken_s = time.time()
     assert got.payload == b"bundle"
     assert put_s <= got.arrived_s <= taken_s - 0.3
-
-
-_THREADS = textwrap.dedent("""
-    import asyncio, os
-    from swarm.bus.zenoh_bus import ZenohBus, make_config
-
-    async def main():
-        bus = ZenohBus.open(make_config("peer", listen=["tcp/127.0.0.1:0"]))
-        names = sorted({open(f"/proc/self/task/{t}/comm").read().strip().split("-")[0] for t in os.listdir("/proc/self/task")})
-        await bus.aclose()
-        print(" ".join(names))
-
-    asyncio.run(main())
-""")
-
-
-@pytest.mark.parametrize("own, want", [(None, {"app"}), ("(app: (worker_threads: 1))", {"app", "acc", "net"})])
-def test_a_process_runs_one_zenoh_runtime_unless_told(own: str | None, want: set[str]) -> None:
-    """Zenoh's runtimes handed over to one (swarm.bus.zenoh_bus.ONE_RUNTIME):
-    a session's process has one Zenoh worker thread, "app"; a ZENOH_RUNTIME
-    of the user's own wins (here: acc and net keep theirs)."""
-    import subprocess
-
-    env = {k: v for k, v in os.environ.items() if k != "ZENOH_RUNTIME"}
-    if own is not None:
-        env["ZENOH_RUNTIME"] = own
-    out = subprocess.run([sys.executable, "-c", _THREADS], env=env, capture_output=True, text=True, timeout=60, check=True)
-    zenoh_threads = set(out.stdout.split()) & {"app", "acc", "tx", "rx", "net"}
-    assert zenoh_threads == want, out.stdout

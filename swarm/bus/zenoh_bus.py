@@ -17,25 +17,14 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
-import os
 import threading
 import time
 from collections import deque
 from typing import Any, Mapping, Sequence
 
+import zenoh
+
 from swarm.bus.base import Admit, Bus, Overflow, Sample, Subscription, Token
-
-# Zenoh's Rust side runs five tokio runtimes a process (app, acc, tx, rx with two workers, net: six threads),
-# read from ZENOH_RUNTIME (RON) when the first session opens. A swarm is many small processes on few cores:
-# 64 agent processes on 2 cores spent about a quarter of their CPU handing each sample between those threads.
-# CHOICE: every runtime handed over to one, with one worker (what the agents' messaging needs); a user's own
-# ZENOH_RUNTIME wins. 64 UAVs, a process each, lockstep, three pairs of runs in turn: 0.34-0.39x real time
-# against 0.25-0.30x, total CPU 126-143 s against 163-192 s (20 s missions, on a loaded day).
-ZENOH_RUNTIME_ENV = "ZENOH_RUNTIME"
-ONE_RUNTIME = "(rx: (handover: app), acc: (handover: app), tx: (handover: app), net: (handover: app), app: (worker_threads: 1))"
-os.environ.setdefault(ZENOH_RUNTIME_ENV, ONE_RUNTIME)  # (before any session: processes started from here inherit it)
-
-import zenoh  # noqa: E402 (after its runtime's setting, to be plain about the order)
 
 log = logging.getLogger(__name__)
 SessionError = zenoh.ZError  # a session that cannot open: no router there, or refused (TLS)
