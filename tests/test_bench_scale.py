@@ -18,6 +18,19 @@ def test_scale_figures_hang_together() -> None:
     assert got["scale_cpu_per_agent_step_4_vs_2"] == pytest.approx(cpu["4"] / cpu["2"])
 
 
+def test_the_cpu_ratio_is_between_the_issues_sizes_when_measured(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With a size beyond them (the bench's 128), the ratio keeps its key's
+    sizes (the bench's 64 vs 4; here 3 vs 2, 4 also measured)."""
+    from swarm.bench import scale
+
+    monkeypatch.setattr(scale, "RATIO", (2, 3))
+    got = scale.scale_figures(sizes=(2, 3, 4), steps=4)
+    cpu = got["scale_cpu_per_agent_step_ms"]
+    assert set(cpu) == {"2", "3", "4"}
+    assert got["scale_cpu_per_agent_step_3_vs_2"] == pytest.approx(cpu["3"] / cpu["2"])
+    assert "scale_cpu_per_agent_step_4_vs_2" not in got
+
+
 def test_zenoh_scale_figures_come_from_real_runs() -> None:
     """Two small fleets as processes over Zenoh: each lockstep run's speed
     and start-up, the agents' memory, and a realtime run that keeps most of

@@ -9,8 +9,8 @@ the default mission otherwise) runs ``STEPS`` steps in process, for n in
 - ``scale_inproc_realtime_factor``: the mission's step (``mission.dt_s``)
   over that;
 - ``scale_cpu_per_agent_step_ms``: the process's CPU time per step and UAV,
-  and ``scale_cpu_per_agent_step_64_vs_4`` its ratio between the largest
-  and the smallest size.
+  and ``scale_cpu_per_agent_step_64_vs_4`` its ratio between 64 and 4 UAVs
+  (``RATIO``; other sizes: between the largest and the smallest).
 
 The same fleets as processes over Zenoh, start-up, memory and the realtime
 mode's latencies are :mod:`swarm.bench.scale_zenoh`.
@@ -24,7 +24,8 @@ from typing import Any
 from swarm.config import loader
 from swarm.drivers.lockstep import run_inproc
 
-SIZES = (4, 16, 64)
+SIZES = (4, 16, 64, 128)
+RATIO = (4, 64)  # the sizes of the CPU ratio's key, when measured
 STEPS = 100  # 30 s of mission: the replay store grows over a mission, so a few steps would flatter it
 
 
@@ -52,7 +53,7 @@ def scale_figures(sizes: tuple[int, ...] = SIZES, steps: int = STEPS) -> dict[st
     for n in sizes:
         wall, cpu = _one(n, steps)
         step_ms[str(n)], cpu_ms[str(n)] = 1e3 * wall, 1e3 * cpu / n
-    lo, hi = str(min(sizes)), str(max(sizes))
+    lo, hi = (str(n) for n in (RATIO if set(RATIO) <= set(sizes) else (min(sizes), max(sizes))))
     return {
         "scale_inproc_step_ms": step_ms,
         "scale_inproc_realtime_factor": {n: dt_s * 1e3 / ms for n, ms in step_ms.items()},
