@@ -613,3 +613,16 @@ def test_the_shared_view_is_the_fold_of_the_step_before_and_the_recent_record_ho
                     ("uav-3", recs["uav-3"][19].pose)]
     assert [u for u, _ in f.shared_view(59, timeout_steps=30)[1]] == ["uav-1", "uav-2"]  # too old: left out
     assert f.shared_view(58, timeout_steps=50) == ([], [])  # only the view of the step folded to
+
+
+def test_a_senders_own_record_above_its_watermark_is_booked_as_held_by_it() -> None:
+    """The peer book learns what a sender holds above its digest's watermark
+    from what it sends (``PeerBook.sent_by``); ``_take`` skips the book only
+    for a sender's own record its digest covers. uav-2 sends its records 2
+    and 3 with a digest that stops at 0 (a gap at 1): the book keeps both as
+    uav-2's; its covered record 0, sent again, adds nothing."""
+    recs = straight_records(4)
+    f = Replay(MODEL, "uav-1", IDS)
+    f.ingest(bundle("uav-2", 3, [recs["uav-2"][0], recs["uav-2"][2], recs["uav-2"][3]], (("uav-2", 0),)))
+    assert f.book.has["uav-2"] == {("uav-2", 2), ("uav-2", 3)}
+    assert f.book.holders == {("uav-2", 2): {"uav-2"}, ("uav-2", 3): {"uav-2"}}

@@ -111,9 +111,16 @@ def mean_abs_differences(a: np.ndarray, maps: Sequence[np.ndarray]) -> np.ndarra
     out = []
     for i in range(0, len(maps), per):
         rows = np.stack([np.asarray(b, dtype=float).ravel() for b in maps[i : i + per]])
-        np.subtract(rows, flat, out=rows)
-        out.append(np.abs(rows, out=rows).mean(axis=1))
+        out.append(_row_means(rows, rows, flat))
     return np.concatenate(out)
+
+
+def _row_means(rows: np.ndarray, out: np.ndarray, flat: np.ndarray) -> np.ndarray:
+    """Per row, the mean of |row - flat| (``out`` the scratch, may be ``rows``):
+    numpy's pairwise sum of each row, the bits of :func:`mean_abs_difference`."""
+    np.subtract(rows, flat, out=out)
+    means: np.ndarray = np.abs(out, out=out).mean(axis=1)
+    return means
 
 
 def pairwise_mean_abs_differences(maps: Sequence[np.ndarray]) -> np.ndarray:
@@ -133,9 +140,5 @@ def pairwise_mean_abs_differences(maps: Sequence[np.ndarray]) -> np.ndarray:
         return np.concatenate([mean_abs_differences(maps[i], maps[i + 1 :]) for i in range(n - 1)])
     stack = np.stack([np.asarray(q, dtype=float).ravel() for q in maps])
     scratch = np.empty((n - 1, cells))
-    out = []
-    for i in range(n - 1):
-        rows = scratch[: n - 1 - i]
-        np.subtract(stack[i + 1 :], stack[i], out=rows)
-        out.append(np.abs(rows, out=rows).mean(axis=1))
+    out = [_row_means(stack[i + 1 :], scratch[: n - 1 - i], stack[i]) for i in range(n - 1)]
     return np.concatenate(out)
