@@ -156,6 +156,7 @@ from agents.belief import (
     ImprintKey,
     advance_map,
     advance_tracks,
+    imprint_keys,
     map_record,
     track_record,
 )
@@ -256,8 +257,57 @@ class Replay:
                 self._take(bundle)
             return
         self.book.hear_all([(b.sender, b.step, b.digest) for b in mine])
-        for bundle in mine:
-            self._take(bundle)
+        i = 0
+        while i < len(mine):
+            i += self._take_fresh(mine[i:] if i else mine)
+            if i < len(mine):
+                self._take(mine[i])
+                i += 1
+
+    def _take_fresh(self, bundles: Sequence[RadioBundle]) -> int:
+        """:meth:`_take` of the leading bundles that carry only their
+        sender's next record, of the step last folded, without detections
+        (a step's usual inbox), at once; how many. The same state: each is
+        appended (:meth:`_append`), those sorting before the step's last
+        record first (their Bayes updates, then the last's imprints once:
+        an imprint overwrites its cells, so writing it after each is writing
+        it after all), then those sorting after it (which clear the
+        imprints to re-write, as :meth:`Belief.apply` of the first does)."""
+        done, store, base = self._done, self.store, self._kept.base
+        if self._dirty is not None or (base is not None and done <= base[0]):
+            return 0
+        same = store.by_step.get(done)
+        top = order(same[-1]) if same else None
+        want = 1 if same and len(same[-1].detections) else 0  # records with detections after a before-last one
+        before, after = store.fresh_split(bundles, done, top, want)
+        if not before and not after:
+            return 0
+        taken = bundles[: len(before) + len(after)]
+        poses = self._poses
+        for bundle in taken:  # (_note_pose of its pose, then of its record's: the record's wins unless sent later)
+            if bundle.step > done:
+                self._note_pose(bundle.sender, bundle.step, bundle.pose)
+            known = poses.get(bundle.sender)
+            if known is None or done >= known[0]:
+                poses[bundle.sender] = (done, bundle.records[0].pose)
+        store.put_fresh(before, after)
+        model, belief = self.model, self.belief
+        for rec in before:
+            map_record(model, belief.q, rec, ())
+        if before and belief.imprints:
+            imprint_keys(model, belief.q, belief.imprints)
+        for rec in after:
+            map_record(model, belief.q, rec, ())
+        if after:
+            belief.imprints = ()
+        self.stats["appended"] += len(taken)
+        self._kept.retake_later(done)
+        W, ix = self.book.W, self.book.ix
+        for bundle in taken:  # (a sender's digest covers its own record: normally nothing to note)
+            rec = bundle.records[0]
+            if rec.seq > W.item(ix[rec.origin], ix[rec.origin]):
+                self.book.sent_by(bundle.sender, rec, True, bundle.step)
+        return len(taken)
 
     def _take(self, bundle: RadioBundle) -> None:
         """A heard bundle's pose and records, its digest already heard. (Once

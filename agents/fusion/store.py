@@ -17,11 +17,12 @@ from __future__ import annotations
 import bisect
 import operator
 from collections import OrderedDict
+from collections.abc import Sequence
 
 import numpy as np
 
 from swarm.core.memo import keep
-from swarm.protocol.records import Digest, ObsRecord
+from swarm.protocol.records import Digest, ObsRecord, RadioBundle
 
 Key = tuple[str, int]  # (origin, seq)
 
@@ -91,6 +92,62 @@ class RecordStore:
             seqs.append(seq)
         else:
             bisect.insort(seqs, seq)
+
+    def fresh_split(self, bundles: Sequence[RadioBundle], step: int, top: Key | None, want: int
+                    ) -> tuple[list[ObsRecord], list[ObsRecord]]:
+        """Of the leading bundles (senders ascending) that carry only their
+        sender's next record (seq just above its watermark, none held above
+        it), of ``step``, without detections: the records that sort before
+        ``top`` (the step's last key held) with ``want`` records with
+        detections after them, then those that sort after it. Stops at the
+        first bundle that is not so."""
+        before: list[ObsRecord] = []
+        after: list[ObsRecord] = []
+        wm, above, seeing = self.wm, self.above, self.seeing.get(step, ())
+        for bundle in bundles:
+            if len(bundle.records) != 1:
+                break
+            rec = bundle.records[0]
+            origin, seq = rec.origin, rec.seq
+            if origin != bundle.sender or rec.step != step or len(rec.detections) or seq != wm.get(origin, -2) + 1:
+                break
+            if above[origin]:
+                break
+            key = (origin, seq)
+            if top is None or key > top:
+                after.append(rec)
+                continue
+            if after or len(seeing) - bisect.bisect_right(seeing, key) != want:
+                break
+            before.append(rec)
+        return before, after
+
+    def put_fresh(self, before: list[ObsRecord], after: list[ObsRecord]) -> None:
+        """:meth:`put` of each record :meth:`fresh_split` gave, in turn."""
+        if not before and not after:
+            return
+        step = (before or after)[0].step
+        wm, at, newest, records, seqs = self.wm, self._at, self.newest, self.records, self.seqs
+        for rec in before + after:
+            origin, seq = rec.origin, rec.seq
+            wm[origin] = seq
+            if step > newest.get(origin, step - 1):
+                newest[origin] = step
+            records[(origin, seq)] = rec
+            got = seqs.get(origin)
+            if got is None:
+                seqs[origin] = [seq]
+            else:
+                got.append(seq)
+        self._wm_arr[[at[r.origin] for r in before + after]] = [r.seq for r in before + after]
+        same = self.by_step.get(step)
+        if same is None:
+            self.by_step[step] = list(after)
+            return
+        if before:  # two sorted runs: the sort merges them
+            same += before
+            same.sort(key=_ORDER)
+        same += after
 
     def adopt(self, digest: Digest) -> None:
         """Count as held (as if compacted away) every record a peer's digest
