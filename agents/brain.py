@@ -207,11 +207,12 @@ class AgentBrain:
         """Every peer's newest position; those heard searching within ``PEER_TIMEOUT_S``."""
         timeout = int(round(PEER_TIMEOUT_S / self.sc.mission.dt_s))
         peers, modes = self._known, self.peer_modes
-        searching = [(uid, p) for uid, k, p in peers if step - k <= timeout
-                     and modes.get(uid, (k, "global_search"))[1] != "target_tracking"]
-        positions = _xy([p for _, _, p in peers])
-        xy = _xy([p for _, p in searching])
-        return Peers(positions, xy, frozenset(u for u, _ in searching), tuple(searching))
+
+        def searching() -> tuple[tuple[str, Pose], ...]:
+            return tuple((uid, p) for uid, k, p in peers if step - k <= timeout
+                         and modes.get(uid, (k, "global_search"))[1] != "target_tracking")
+
+        return Peers(_xy([p for _, _, p in peers]), searching)
 
     def _track(self, step: int, pose: Pose, members: list[Track]) -> Command:
         if len(members) == 1:  # the mean of one row is the row, bit for bit

@@ -25,7 +25,9 @@ it up to date.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
@@ -39,14 +41,32 @@ from swarm.core.grid import Grid
 from swarm.protocol.records import Pose
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Peers:
-    """What a UAV knows of the others: newest positions, and which of them search."""
+    """What a UAV knows of the others: newest positions, and which of them
+    search. Those searching are ``find_searching()``, worked out when first
+    asked for: the chapter's strategy never asks (at 64 UAVs the filter
+    cost a sixth of its step). A step's view: read it within the step."""
 
     positions: np.ndarray  # (n, 2): every peer's newest known position
-    searching: np.ndarray  # (m, 2): those last heard searching (not tracking), recently
-    searching_ids: frozenset[str] = frozenset()  # their ids
-    searching_poses: tuple[tuple[str, Pose], ...] = ()  # (id, newest pose) of each, ids sorted
+    find_searching: Callable[[], tuple[tuple[str, Pose], ...]] = tuple  # those last heard searching, recently
+
+    @cached_property
+    def searching_poses(self) -> tuple[tuple[str, Pose], ...]:
+        """(id, newest pose) of each peer searching, ids sorted."""
+        return self.find_searching()
+
+    @cached_property
+    def searching(self) -> np.ndarray:
+        """(m, 2): their positions."""
+        out = np.empty((len(self.searching_poses), 2))
+        out[:, 0] = [p.x_m for _, p in self.searching_poses]
+        out[:, 1] = [p.y_m for _, p in self.searching_poses]
+        return out
+
+    @cached_property
+    def searching_ids(self) -> frozenset[str]:
+        return frozenset(u for u, _ in self.searching_poses)
 
 
 @dataclass(frozen=True)

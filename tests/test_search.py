@@ -200,7 +200,7 @@ def test_coverage_note_clears_the_footprint_and_the_mass_refills_from_its_edge(h
     sc = h.scenario("guidance.search=coverage", h.ONE_UAV, h.NO_TARGETS, h.SMALL_RECT)
     uav, grid = sc.uavs[0], BeliefModel.from_scenario(sc).grid
     cov = Coverage(sc, uav, Where(sc.search_areas[0], h.zone_of(sc), 0, 1), grid)
-    nobody = Peers([], [])
+    nobody = Peers(np.zeros((0, 2)))
     cx, cy = np.meshgrid(grid.centres_x, grid.centres_y)
     centres = np.c_[cx.ravel(), cy.ravel()]
     pose, k, width = Pose(600.0, 400.0, uav.altitude_m, math.radians(heading_deg)), 50, footprint_width_m(uav)

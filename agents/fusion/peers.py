@@ -126,11 +126,32 @@ class PeerBook:
         """:meth:`hear` of each (sender, step, digest), the senders distinct:
         the same state, with one array operation per digest layout (a swarm's
         bundles mostly share one) instead of one per bundle."""
-        rows = np.array([self.index(sender) for sender, _, _ in heard], dtype=np.intp)
+        ix = self.ix
+        got = [ix.get(sender) for sender, _, _ in heard]
+        rows = np.array(got if None not in got else [self.index(sender) for sender, _, _ in heard], dtype=np.intp)
         steps = np.array([step for _, step, _ in heard], dtype=np.int64)
         newer = steps > np.where(self.is_heard[rows], self.heard[rows], -1)
         self.heard[rows[newer]], self.is_heard[rows[newer]] = steps[newer], True
         self.known[rows] = self.member[rows] = True
+        first = heard[0][2].origins if heard else ()
+        if first and all(h[2].origins is first for h in heard):  # one layout: a swarm's usual step
+            self._merge(first, rows, [h[2].seqs for h in heard])
+        else:
+            self._merge_layouts(heard, rows)
+        if self.has:
+            for sender, _, _ in heard:
+                if self.has.get(sender):
+                    self._covered(sender)
+
+    def _merge(self, origins: tuple[str, ...], rows: np.ndarray, seqs: list[np.ndarray]) -> None:
+        """W of ``rows`` raised to the digests' ``seqs``, all of the layout ``origins``."""
+        cols = self.span(origins)
+        block = (rows, cols) if isinstance(cols, slice) else np.ix_(rows, cols)
+        got = np.concatenate(seqs).reshape(len(seqs), len(origins))  # (np.stack: 4x slower)
+        self.W[block] = np.maximum(self.W[block], got)
+
+    def _merge_layouts(self, heard: Sequence[tuple[str, int, Digest]], rows: np.ndarray) -> None:
+        """:meth:`_merge` of each digest layout in turn."""
         # grouped by the origins tuple's identity first (hashing a 64-name tuple per bundle cost more
         # than the merge), then equal tuples that are distinct objects are merged: the same W either way
         by_id: dict[int, tuple[tuple[str, ...], list[int]]] = {}
@@ -146,13 +167,7 @@ class PeerBook:
         for origins, at in by_id.values():
             layouts.setdefault(origins, []).extend(at)
         for origins, at in layouts.items():
-            cols = self.span(origins)
-            block = (rows[at], cols) if isinstance(cols, slice) else np.ix_(rows[at], cols)
-            seqs = np.concatenate([heard[i][2].seqs for i in at]).reshape(len(at), len(origins))  # (np.stack: 4x slower)
-            self.W[block] = np.maximum(self.W[block], seqs)
-        for sender, _, _ in heard:
-            if self.has.get(sender):
-                self._covered(sender)
+            self._merge(origins, rows[at], [heard[i][2].seqs for i in at])
 
     def _covered(self, sender: str) -> None:
         """Forget the records ``sender`` sent that its watermarks now cover."""

@@ -12,7 +12,10 @@ float32-exact, which the brain never makes, doubles its block).
 
 from __future__ import annotations
 
+from collections import OrderedDict
+
 from swarm.config.vocab import MODES, UavMode
+from swarm.core.memo import keep
 from swarm.protocol.records import Digest, ObsRecord, RadioBundle
 
 INT_BYTES = 5
@@ -45,9 +48,23 @@ def header_size(sender: str, mode: UavMode, digest: Digest, pose: bool = False) 
     no own record of its step, so its pose travels)."""
     size = BUNDLE_BYTES + _str_bytes(sender) + (1 if mode in MODES else _str_bytes(mode)) + (POSE_BYTES if pose else 0)
     if digest:
-        size += DIGEST_BYTES + _array_bytes(len(digest))
-        size += sum(DIGEST_ENTRY_BYTES + _str_bytes(o) for o in digest.origins)
+        size += _digest_bytes(digest.origins)
     return size
+
+
+_DIGESTS: OrderedDict[tuple[str, ...], int] = OrderedDict()
+DIGEST_SIZES = 64  # origin tuples whose digest size is kept (a swarm's digests share a few)
+
+
+def _digest_bytes(origins: tuple[str, ...]) -> int:
+    """A digest's bytes: its key, list header and entries (memoised: every
+    bundle of a swarm's step has one of a few origin tuples, of up to
+    hundreds of names)."""
+    got = _DIGESTS.get(origins)
+    if got is None:
+        got = DIGEST_BYTES + _array_bytes(len(origins)) + sum(DIGEST_ENTRY_BYTES + _str_bytes(o) for o in origins)
+        keep(_DIGESTS, origins, got, DIGEST_SIZES)
+    return got
 
 
 def bundle_size(bundle: RadioBundle) -> int:
