@@ -35,6 +35,7 @@ import argparse
 import asyncio
 import json
 import logging
+import signal
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -325,7 +326,15 @@ def cmd_scenario(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from swarm.bench.main import run_bench
 
-    print(json.dumps(run_bench(quick=args.quick), indent=2))
+    before = signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM as Ctrl-C: the same clean stop
+    try:
+        figures = run_bench(quick=args.quick)
+    except KeyboardInterrupt:
+        log.warning("interrupted: no figures (a bench's figures are measured in one run)")
+        return EXIT_INTERRUPTED
+    finally:
+        signal.signal(signal.SIGTERM, before)
+    print(json.dumps(figures, indent=2))
     return 0
 
 

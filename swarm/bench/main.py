@@ -147,13 +147,13 @@ def _transcription_fn(grid: Grid, sc: Scenario, q: np.ndarray) -> Callable[[], N
 
 def bench_mission(sc: Scenario, repeats: int = 3) -> dict[str, float]:
     """The default mission in process: the median wall time of ``repeats`` runs."""
-    from swarm.drivers.lockstep import run_inproc
+    from swarm.bench.runs import run_whole
 
-    runs = [run_inproc(sc) for _ in range(repeats)]
+    runs = [run_whole(sc) for _ in range(repeats)]
     wall_s = statistics.median(r.wall_time_s for r in runs)
     sim_s = runs[0].recorder.steps * sc.mission.dt_s
     chapter = scn.load(None, ["fusion.strategy=broadcast"])
-    broadcast_s = statistics.median(run_inproc(chapter).wall_time_s for _ in range(repeats))
+    broadcast_s = statistics.median(run_whole(chapter).wall_time_s for _ in range(repeats))
     return {"mission_wall_s": wall_s, "mission_realtime_factor": sim_s / wall_s,
             "mission_realtime_factor_broadcast": sim_s / broadcast_s}
 
@@ -196,8 +196,8 @@ def bench_zenoh(sc: Scenario, inproc_wall_s: float) -> dict[str, Any]:
 def bench_netem(sc: Scenario, quick: bool) -> dict[str, float]:
     from netem.model import LinkModel, NetemConfig
     from netem.profiles import PROFILES
+    from swarm.bench.runs import run_whole
     from swarm.config.vocab import Profile
-    from swarm.drivers.lockstep import run_inproc
 
     n = 20_000 if quick else 200_000
     out: dict[str, float] = {}
@@ -208,8 +208,8 @@ def bench_netem(sc: Scenario, quick: bool) -> dict[str, float]:
         for seq in range(n):
             model.decide("uav-1", "uav-2", seq, seq * 0.3, 300, 700.0)
         out[key] = (time.perf_counter() - t0) / n * 1e6
-    off = run_inproc(scn.load(None, ["fusion.strategy=broadcast"])).wall_time_s
-    on = run_inproc(scn.load(None, ["fusion.strategy=broadcast", "network.profile=lossy"])).wall_time_s
+    off = run_whole(scn.load(None, ["fusion.strategy=broadcast"])).wall_time_s
+    on = run_whole(scn.load(None, ["fusion.strategy=broadcast", "network.profile=lossy"])).wall_time_s
     out["netem_on_vs_off_wall_ratio"] = on / off
     return out
 
@@ -249,12 +249,12 @@ def _late_record_ms(sc: Scenario) -> float:
 
 
 def bench_fusion(sc: Scenario, repeats: int = 9) -> dict[str, float]:
-    from swarm.drivers.lockstep import run_inproc
+    from swarm.bench.runs import run_whole
 
     out = {"replay_late_record_ms": statistics.median(_late_record_ms(sc) for _ in range(repeats))}
     for name in ("replay", "consensus"):
         lossy = scn.load(None, [f"fusion.strategy={name}", "network.loss=0.3"])
-        out[f"{name}_bytes_per_uav_step_median"] = run_inproc(lossy).summary()["metrics"]["bytes_per_uav_step_median"]
+        out[f"{name}_bytes_per_uav_step_median"] = run_whole(lossy).summary()["metrics"]["bytes_per_uav_step_median"]
     return out
 
 
@@ -266,7 +266,7 @@ def bench_recording(sc: Scenario, pairs: int = RECORDING_PAIRS) -> dict[str, flo
     import tempfile
     from pathlib import Path
 
-    from swarm.drivers.lockstep import run_inproc
+    from swarm.bench.runs import run_whole
     from swarm.outputs.recording import RECORDING
 
     walls: dict[bool, list[float]] = {False: [], True: []}
@@ -274,7 +274,7 @@ def bench_recording(sc: Scenario, pairs: int = RECORDING_PAIRS) -> dict[str, flo
         for i in range(2 * pairs):
             full = i % 2 == 1
             out = Path(tmp) / f"run-{i}"
-            walls[full].append(run_inproc(sc, record="full" if full else "none", record_dir=out).wall_time_s)
+            walls[full].append(run_whole(sc, record="full" if full else "none", record_dir=out).wall_time_s)
         size = (Path(tmp) / "run-1" / RECORDING).stat().st_size
     ratios = [full / plain for plain, full in zip(walls[False], walls[True])]
     return {"recording_overhead_ratio": statistics.median(ratios), "recording_full_mib": size / 2**20}

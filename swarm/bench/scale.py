@@ -21,8 +21,8 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from swarm.bench.runs import run_whole
 from swarm.config import loader
-from swarm.drivers.lockstep import run_inproc
 
 SIZES = (4, 16, 64, 128)
 RATIO = (4, 64)  # the sizes of the CPU ratio's key, when measured
@@ -36,9 +36,9 @@ def _one(n: int, steps: int) -> tuple[float, float]:
     short = loader.with_overrides(fleet, f"mission.duration_s={dt_s:.17g}")
     full = loader.with_overrides(fleet, f"mission.duration_s={steps * dt_s:.17g}")
     w0, c0 = time.perf_counter(), time.process_time()
-    run_inproc(short, timeline=False)
+    run_whole(short, timeline=False)
     w1, c1 = time.perf_counter(), time.process_time()
-    run_inproc(full, timeline=False)
+    run_whole(full, timeline=False)
     w2, c2 = time.perf_counter(), time.process_time()
     wall = (w2 - w1) - (w1 - w0)  # the longer run less the one-step run: start-up cancels
     cpu = (c2 - c1) - (c1 - c0)
