@@ -30,6 +30,7 @@ peer is live while its bundles keep arriving (heard within ``PEER_TIMEOUT_S``).
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -120,7 +121,7 @@ class AgentBrain:
 
     def hear(self, inbox: Sequence[RadioBundle]) -> None:
         """Hand the strategy the bundles delivered (canonical order: sender, step)."""
-        heard = [b for b in sorted(inbox, key=lambda b: (b.sender, b.step)) if b.sender != self.id]
+        heard = [b for b in sorted(inbox, key=_CANONICAL) if b.sender != self.id]
         self.fusion.ingest_all(heard)
         for bundle in heard:
             if bundle.step >= self.peer_modes.get(bundle.sender, (-1, bundle.mode))[0]:
@@ -246,6 +247,9 @@ class AgentBrain:
                 self.aim = Aim(worst.id, step)
         target = next(t for t in members if t.id == self.aim.track_id)
         return look_angles(xyh, pose.heading_rad, (float(target.x[0]), float(target.x[1])))
+
+
+_CANONICAL = operator.attrgetter("sender", "step")  # a bundle's canonical order, in C
 
 
 def _xy(poses: Sequence[Pose]) -> np.ndarray:

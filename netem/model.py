@@ -223,6 +223,19 @@ class _Link:
     bad: bool = False
     last_seq: int | None = None
     last: Decision | None = None
+    pending: int = 0  # fixed deliveries not yet in the tally (LinkModel.counters adds them)
+    pending_bytes: int = 0
+
+    def settle(self) -> None:
+        """The pending fixed deliveries into the tally: what ``record_delivery``
+        of each would have counted (counts add up in any order)."""
+        if self.pending:
+            t, n = self.tally, self.pending
+            t.sent += n
+            t.delivered += n
+            t.bytes_sent += self.pending_bytes
+            t.latency.counts[self.fixed_bucket] = t.latency.counts.get(self.fixed_bucket, 0) + n
+            self.pending = self.pending_bytes = 0
 
     def words(self, seq: int) -> tuple[int, ...]:
         """Eight 64-bit words of BLAKE2b(seed, sender, receiver, seq): one per purpose."""
@@ -259,7 +272,7 @@ class LinkModel:
 
     def __init__(self, config: NetemConfig) -> None:
         self.config = config
-        self.counters = LinkCounters()
+        self._counters = LinkCounters()
         self._links: dict[tuple[str, str], _Link] = {}
         self._buckets: dict[tuple[str, float, float], _Bucket] = {}
 
@@ -275,7 +288,7 @@ class LinkModel:
         key = f"netem\x1f{cfg.seed}\x1f{sender}\x1f{receiver}\x1f".encode()
         cuts, sender_down = parts + _down(cfg, receiver), _down(cfg, sender)
         fixed = None if p.random or bucket else Decision(True, None, p.delay_s, 1)
-        link = _Link(p, key, p.random, cuts, sender_down, bucket, self.counters.tally(sender, receiver), fixed,
+        link = _Link(p, key, p.random, cuts, sender_down, bucket, self._counters.tally(sender, receiver), fixed,
                      latency_bucket(p.delay_s))
         self._links[(sender, receiver)] = link
         return link
@@ -285,7 +298,15 @@ class LinkModel:
         (a restarted one starts them afresh, as a new process does)."""
         for sender, r in [k for k in self._links if k[1] == receiver]:
             del self._links[(sender, r)]
-            self.counters.links.pop(f"{sender}->{r}", None)
+            self._counters.links.pop(f"{sender}->{r}", None)
+
+    @property
+    def counters(self) -> LinkCounters:
+        """Every decision's counts (a fixed link's deliveries are counted when
+        this is read: at 64 UAVs a step decides 4032 of them)."""
+        for link in self._links.values():
+            link.settle()
+        return self._counters
 
     def decide(self, sender: str, receiver: str, seq: int, t_s: float, size_bytes: int, distance_m: float) -> Decision:
         link = self._links.get((sender, receiver)) or self._link(sender, receiver)
@@ -315,7 +336,8 @@ class LinkModel:
                 out.append(self.decide(sender, r, seq, t_s, size_bytes, d))
                 continue
             link.last_seq, link.last = seq, fixed
-            link.tally.record_delivery(size_bytes, link.fixed_bucket)
+            link.pending += 1
+            link.pending_bytes += size_bytes
             out.append(fixed)
         return out
 

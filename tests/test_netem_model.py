@@ -342,8 +342,8 @@ def test_counters_are_json_ready_with_every_cause() -> None:
 
 
 def test_decide_many_gives_the_decisions_and_counts_of_decide_one_by_one() -> None:
-    """The broadcast path (fixed links inline, the rest through decide) on a
-    mix: fixed links in and out of a hard range, a lossy pair, a bandwidth
+    """The broadcast path (fixed links inline and counted when read, the
+    rest through decide) on a mix: fixed links in and out of a hard range, a lossy pair, a bandwidth
     cap, a partition and an outage; a repeated seq too."""
     names = [f"u{i}" for i in range(1, 7)]
     cfg = NetemConfig(
@@ -362,6 +362,8 @@ def test_decide_many_gives_the_decisions_and_counts_of_decide_one_by_one() -> No
             dist = [float(x) for x in rng.uniform(0.0, 800.0, len(to))]
             want = [one.decide(sender, r, seq, t_s, 300, d) for r, d in zip(to, dist)]
             assert many.decide_many(sender, to, seq, t_s, 300, dist) == want
+        if seq == 20:  # read midway (a fixed link's deliveries are counted when read), then counted on
+            assert many.counters.as_dict() == one.counters.as_dict()
     assert many.counters.as_dict() == one.counters.as_dict()
     got = one.counters.as_dict()
     assert got["dropped"]["range"] > 0 and got["dropped"]["loss"] > 0 and got["dropped"]["partition"] > 0
