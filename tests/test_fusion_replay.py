@@ -613,6 +613,16 @@ def test_the_shared_view_is_the_fold_of_the_step_before_and_the_recent_record_ho
                     ("uav-3", recs["uav-3"][19].pose)]
     assert [u for u, _ in f.shared_view(59, timeout_steps=30)[1]] == ["uav-1", "uav-2"]  # too old: left out
     assert f.shared_view(58, timeout_steps=50) == ([], [])  # only the view of the step folded to
+    quiet = Replay(MODEL, "uav-1", IDS)  # nothing seen, nothing confirmed: nothing to assign, no UAV listed
+    for k in range(3):
+        if k > 0:
+            quiet.ingest(bundle("uav-2", k - 1, [_unseen(recs["uav-2"][k - 1])]))
+        quiet.observe(k, _unseen(recs["uav-1"][k]))
+    assert quiet.shared_view(2, timeout_steps=50) == ([], [])
+
+
+def _unseen(rec: ObsRecord) -> ObsRecord:
+    return own_record(rec.origin, rec.step, rec.pose, rec.gimbal, np.zeros((0, 2)))
 
 
 def test_a_senders_own_record_above_its_watermark_is_booked_as_held_by_it() -> None:

@@ -435,9 +435,11 @@ class Replay:
         held of a step in [step - 1 - timeout_steps, step - 1], each at the
         pose of its newest such record, sorted by id. A pure function of the
         records held of steps < ``step``: UAVs holding the same ones compute
-        the same assignment (with one-step links, every UAV holds them all)."""
+        the same assignment (with one-step links, every UAV holds them all).
+        With no confirmed track, no UAV either: nothing is assigned (a swarm's
+        usual search step, spared a pass over every origin)."""
         at, tracks = self._view
-        if at != step - 1:
+        if at != step - 1 or not tracks:
             return [], []
         uavs = []
         for origin in sorted(self.store.seqs):
