@@ -30,7 +30,6 @@ peer is live while its bundles keep arriving (heard within ``PEER_TIMEOUT_S``).
 from __future__ import annotations
 
 import math
-import operator
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -47,7 +46,7 @@ from swarm.core import guidance as gd
 from swarm.core.allocation import assign_groups, group_targets
 from swarm.core.camera import CameraPose, ground_radius_m, look_angles, seen
 from swarm.core.tracker import Track
-from swarm.protocol.records import Command, Gimbal, Pose, RadioBundle, own_record
+from swarm.protocol.records import CANONICAL_ORDER, Command, Gimbal, Pose, RadioBundle, own_record
 
 PEER_TIMEOUT_S = 5.0
 # replay: a UAV with a record held this recent counts in the assignment. CHOICE,
@@ -121,7 +120,7 @@ class AgentBrain:
 
     def hear(self, inbox: Sequence[RadioBundle]) -> None:
         """Hand the strategy the bundles delivered (canonical order: sender, step)."""
-        heard = [b for b in sorted(inbox, key=_CANONICAL) if b.sender != self.id]
+        heard = [b for b in sorted(inbox, key=CANONICAL_ORDER) if b.sender != self.id]
         self.fusion.ingest_all(heard)
         for bundle in heard:
             if bundle.step >= self.peer_modes.get(bundle.sender, (-1, bundle.mode))[0]:
@@ -248,8 +247,6 @@ class AgentBrain:
         target = next(t for t in members if t.id == self.aim.track_id)
         return look_angles(xyh, pose.heading_rad, (float(target.x[0]), float(target.x[1])))
 
-
-_CANONICAL = operator.attrgetter("sender", "step")  # a bundle's canonical order, in C
 
 
 def _xy(poses: Sequence[Pose]) -> np.ndarray:

@@ -53,9 +53,9 @@ class LatencyTally:
     def add(self, latency_s: float) -> None:
         self.add_bucket(bucket(latency_s))
 
-    def add_bucket(self, b: int) -> None:
-        """:meth:`add` of a latency whose bucket is known (a fixed link's, once for all)."""
-        self.counts[b] = self.counts.get(b, 0) + 1
+    def add_bucket(self, b: int, count: int = 1) -> None:
+        """:meth:`add` of ``count`` latencies whose bucket is known (a fixed link's, once for all)."""
+        self.counts[b] = self.counts.get(b, 0) + count
 
     def merge(self, other: LatencyTally) -> None:
         for b, n in other.counts.items():

@@ -131,13 +131,14 @@ class LinkTally:
             self.bytes_sent += size_bytes
             self.dropped[decision.cause] += 1  # type: ignore[index]
 
-    def record_delivery(self, size_bytes: int, bucket_index: int, duplicated: bool = False) -> None:
-        """:meth:`record` of a delivered message whose latency's bucket is known."""
-        self.sent += 1
+    def record_delivery(self, size_bytes: int, bucket_index: int, duplicated: bool = False, count: int = 1) -> None:
+        """:meth:`record` of ``count`` delivered messages of ``size_bytes`` in
+        all whose latencies' bucket is known."""
+        self.sent += count
         self.bytes_sent += size_bytes
-        self.delivered += 1
-        self.duplicated += duplicated
-        self.latency.add_bucket(bucket_index)
+        self.delivered += count
+        self.duplicated += duplicated * count
+        self.latency.add_bucket(bucket_index, count)
 
     def add(self, other: LinkTally) -> None:
         for key in _COUNTS:
@@ -230,11 +231,7 @@ class _Link:
         """The pending fixed deliveries into the tally: what ``record_delivery``
         of each would have counted (counts add up in any order)."""
         if self.pending:
-            t, n = self.tally, self.pending
-            t.sent += n
-            t.delivered += n
-            t.bytes_sent += self.pending_bytes
-            t.latency.counts[self.fixed_bucket] = t.latency.counts.get(self.fixed_bucket, 0) + n
+            self.tally.record_delivery(self.pending_bytes, self.fixed_bucket, count=self.pending)
             self.pending = self.pending_bytes = 0
 
     def words(self, seq: int) -> tuple[int, ...]:

@@ -283,13 +283,10 @@ class Replay:
         if not before and not after:
             return 0
         taken = bundles[: len(before) + len(after)]
-        poses = self._poses
-        for bundle in taken:  # (_note_pose of its pose, then of its record's: the record's wins unless sent later)
+        for bundle in taken:  # its pose, then its record's, as _take notes them (the first only counts if sent later)
             if bundle.step > done:
                 self._note_pose(bundle.sender, bundle.step, bundle.pose)
-            known = poses.get(bundle.sender)
-            if known is None or done >= known[0]:
-                poses[bundle.sender] = (done, bundle.records[0].pose)
+            self._note_pose(bundle.sender, done, bundle.records[0].pose)
         store.put_fresh(before, after)
         model, belief = self.model, self.belief
         for rec in before:

@@ -123,7 +123,10 @@ class RecordStore:
         return before, after
 
     def put_fresh(self, before: list[ObsRecord], after: list[ObsRecord]) -> None:
-        """:meth:`put` of each record :meth:`fresh_split` gave, in turn."""
+        """:meth:`put` of each record :meth:`fresh_split` gave, in turn: next
+        in their origins' order, so the watermark steps by one, and the step's
+        list takes them in one merge (a put each, with its sorted insertion,
+        made hearing 10-25 % slower at 64 UAVs)."""
         if not before and not after:
             return
         step = (before or after)[0].step

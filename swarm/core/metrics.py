@@ -86,8 +86,7 @@ def binary_entropy_bits(q: np.ndarray) -> float:
 def mean_abs_difference(a: np.ndarray, b: np.ndarray) -> float:
     """Mean over cells of |a - b|; the two maps must have the same shape."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    if a.shape != b.shape:
-        raise ValueError(f"shapes differ: {a.shape} vs {b.shape}")
+    _same_shape(a.shape, [b])
     if a.size == 0:
         return 0.0
     return float(np.mean(np.abs(a - b)))
@@ -102,9 +101,7 @@ def mean_abs_differences(a: np.ndarray, maps: Sequence[np.ndarray]) -> np.ndarra
     in one array pass per ``ROWS_BYTES`` of maps instead of a call per pair:
     a swarm's pairwise disagreement is n (n - 1) / 2 of them every metric step."""
     a = np.asarray(a, dtype=float)
-    for b in maps:
-        if np.shape(b) != a.shape:
-            raise ValueError(f"shapes differ: {a.shape} vs {np.shape(b)}")
+    _same_shape(a.shape, maps)
     if not maps or a.size == 0:
         return np.zeros(len(maps))
     flat, per = a.ravel(), max(1, ROWS_BYTES // (8 * a.size))
@@ -113,6 +110,12 @@ def mean_abs_differences(a: np.ndarray, maps: Sequence[np.ndarray]) -> np.ndarra
         rows = np.stack([np.asarray(b, dtype=float).ravel() for b in maps[i : i + per]])
         out.append(_row_means(rows, rows, flat))
     return np.concatenate(out)
+
+
+def _same_shape(shape: tuple[int, ...], maps: Sequence[np.ndarray]) -> None:
+    for b in maps:
+        if np.shape(b) != shape:
+            raise ValueError(f"shapes differ: {shape} vs {np.shape(b)}")
 
 
 def _row_means(rows: np.ndarray, out: np.ndarray, flat: np.ndarray) -> np.ndarray:
@@ -132,9 +135,7 @@ def pairwise_mean_abs_differences(maps: Sequence[np.ndarray]) -> np.ndarray:
     if n < 2:
         return np.zeros(0)
     shape = np.shape(maps[0])
-    for b in maps:
-        if np.shape(b) != shape:
-            raise ValueError(f"shapes differ: {shape} vs {np.shape(b)}")
+    _same_shape(shape, maps)
     cells = int(np.prod(shape))
     if 16 * n * cells > ROWS_BYTES:
         return np.concatenate([mean_abs_differences(maps[i], maps[i + 1 :]) for i in range(n - 1)])

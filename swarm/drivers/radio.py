@@ -17,21 +17,18 @@ same in both drivers.
 from __future__ import annotations
 
 import math
-import operator
 from collections import defaultdict
 from typing import Any, Mapping
 
 from netem.latency import LatencyTally
 from netem.model import Decision, LinkCounters, LinkModel, LinkTally, NetemConfig, steps_for
 from swarm.protocol import wire
-from swarm.protocol.records import RadioBundle
+from swarm.protocol.records import CANONICAL_ORDER, RadioBundle
 
 
 def bundle_size_bytes(bundle: RadioBundle) -> int:
     return len(wire.encode_radio(bundle, 0.0))
 
-
-_CANONICAL = operator.attrgetter("sender", "step")  # the canonical order of bundles, in C
 
 
 class NetemRadio:
@@ -98,7 +95,7 @@ class NetemRadio:
             ready = [x for x in self._due_wall if x[1] == receiver and x[0] <= now_wall_s]
             self._due_wall = [x for x in self._due_wall if not (x[1] == receiver and x[0] <= now_wall_s)]
             got += [b for _, _, b in ready]
-        return sorted(got, key=_CANONICAL)
+        return sorted(got, key=CANONICAL_ORDER)
 
     def forget_receiver(self, receiver: str) -> None:
         """The receiver's process died: what was due to it and its links' state go."""

@@ -7,6 +7,7 @@ frame (origin at the lower-left corner).
 
 from __future__ import annotations
 
+import operator
 import struct
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -160,6 +161,9 @@ class RadioBundle:
         """Its own record is at its pose: the wire leaves the pose out."""
         own = self.own
         return own is not None and own.pose == self.pose
+
+
+CANONICAL_ORDER = operator.attrgetter("sender", "step")  # the bundles' canonical order (a sort key, in C)
 
 
 def sender_record(sender: str, step: int, records: tuple[ObsRecord, ...]) -> ObsRecord | None:
