@@ -13,7 +13,8 @@ from collections.abc import Callable
 from swarm.bus.base import Overflow, Subscription
 from swarm.bus.zenoh_bus import ZenohBus
 from swarm.config import loader
-from swarm.drivers.runtime.agent_proc import GREET_MAX_S, Agent
+from swarm.drivers.runtime.admission import GREETING_EVERY_S
+from swarm.drivers.runtime.agent_proc import GREET_EVERY_S, GREET_MAX_S, Agent
 from swarm.protocol import keys, wire
 from swarm.protocol.messages import Hello
 
@@ -76,3 +77,39 @@ async def test_a_peer_already_stepping_is_heard_by_its_bundles(zenoh_bus_factory
     finally:
         agent.stop.set()
         await asyncio.wait_for(greeter, 5.0)
+
+
+async def test_a_stepping_agent_answers_only_peers_not_alive(zenoh_bus_factory: Callable[[], ZenohBus]) -> None:
+    """A restarted peer greets until it has heard everyone, so a stepping agent
+    answers it; a peer already alive is not answered (an answer is a greeting
+    too: answering answers kept a whole swarm greeting for the whole run)."""
+    me, peer = zenoh_bus_factory(), zenoh_bus_factory()
+    heard = peer.subscribe(keys.radio(RUN, "uav-1"), 1024, Overflow.DROP_OLDEST)
+    agent = Agent(loader.load(None), "uav-1", RUN, me, "lockstep", watch_launcher=False)
+    agent.step = 0  # stepping
+    hello = wire.encode_hello(Hello("uav-2"))
+    for _ in range(150):  # uav-2, not alive, greets until answered
+        peer.put(keys.radio(RUN, "uav-2"), hello)
+        await asyncio.sleep(0.1)
+        agent._pump()
+        if heard.received:
+            break
+    assert wire.decode("radio", (await heard.get(1.0)).payload) == Hello("uav-1")
+    token = peer.declare_token(keys.alive(RUN, "uav-2"))
+    for _ in range(150):
+        await asyncio.sleep(0.1)
+        agent._pump()
+        if "uav-2" in agent.members.alive:
+            break
+    assert "uav-2" in agent.members.alive
+    await asyncio.sleep(GREET_EVERY_S + 0.1)
+    agent._pump()
+    answers, greetings = heard.received, agent.radio_sub.received
+    for _ in range(5):  # greetings of an alive peer, each past the admission's GREETING_EVERY_S
+        peer.put(keys.radio(RUN, "uav-2"), hello)
+        await asyncio.sleep(GREETING_EVERY_S + 0.1)
+        agent._pump()
+    assert agent.radio_sub.received >= greetings + 4  # they reached the agent
+    await asyncio.sleep(0.5)
+    assert heard.received == answers  # and none was answered
+    token.undeclare()

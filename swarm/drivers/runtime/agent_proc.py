@@ -220,7 +220,7 @@ class Agent:
             got = self.bad.decode("radio", s, claimed=lambda m: m.uav if isinstance(m, Hello) else m[0].sender)
             if isinstance(got, Hello):
                 self.greeted.add(got.uav)
-                self._answer(now)
+                self._answer(got.uav, now)
                 continue
             if got is None:
                 continue
@@ -247,11 +247,14 @@ class Agent:
         atomic); -1 while cut off or rejoining: the run has gone on without it."""
         return -1 if self.presence.away else self.step
 
-    def _answer(self, now: float) -> None:
+    def _answer(self, peer: str, now: float) -> None:
         """A peer greets while this agent steps: a restarted peer, which declares
         itself alive only once it has heard everyone. Answered at most every
-        ``GREET_EVERY_S``."""
-        if self.step >= 0 and now - self._answered_at >= GREET_EVERY_S:
+        ``GREET_EVERY_S``, and only while that peer is not alive: an answer is
+        a greeting too, and answering the answers of peers already in the run
+        kept every agent greeting every ``GREET_EVERY_S`` for the whole run
+        (at 64 UAVs over Zenoh, half the swarm's CPU)."""
+        if self.step >= 0 and peer not in self.members.alive and now - self._answered_at >= GREET_EVERY_S:
             self._answered_at = now
             self.bus.put(keys.radio(self.run, self.id), wire.encode_hello(Hello(self.id)))
 
