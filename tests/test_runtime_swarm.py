@@ -42,4 +42,6 @@ async def test_16_uavs_over_zenoh_give_the_inproc_bits(per_process: int, steps: 
         assert mine == theirs, f"step {mine['step']} differs"
     assert summary["bad_input"] == {}
     assert len(summary["runtime"]["agent_busy_s"]) == 16  # every final map arrived
+    # nobody restarted, so nobody greets once stepping and nobody answers (answering answers kept a swarm greeting)
+    assert summary["runtime"]["radio_greetings_answered"] <= 16
     assert 0 < summary["comm"]["delivered"] < summary["comm"]["sent"]  # loss and range did drop bundles

@@ -171,6 +171,7 @@ class Agent:
         self.waits = LatencyTally()  # realtime: its arrival to this agent's taking it (the event loop's queue)
         self.busy_s = 0.0  # time spent stepping (brain, encode, publish), for the runtime counters
         self.bundles_put = 0  # radio bundles of its steps put on the bus (against what its peers' netem heard)
+        self.greetings_answered = 0  # greetings of peers not alive answered while stepping (_answer)
         self.step = -1
         self.last_seq: int | None = None  # the number of its last record
         self.token: Token | None = None  # declared once every peer has been heard (_greet)
@@ -256,6 +257,7 @@ class Agent:
         (at 64 UAVs over Zenoh, half the swarm's CPU)."""
         if self.step >= 0 and peer not in self.members.alive and now - self._answered_at >= GREET_EVERY_S:
             self._answered_at = now
+            self.greetings_answered += 1
             self.bus.put(keys.radio(self.run, self.id), wire.encode_hello(Hello(self.id)))
 
     def _now_step(self) -> int:
@@ -511,6 +513,7 @@ class Agent:
         stats: dict[str, float] = {
             "radio_latency_n": float(len(self.latency)), "busy_s": self.busy_s, "prepared_steps": float(self.prepared_n),
             "max_rss_mib": max_rss_mib(), "bundles_put": float(self.bundles_put),
+            "greetings_answered": float(self.greetings_answered),
         }
         for name, tally in (("radio_latency", self.latency), ("radio_wait", self.waits)):
             if len(tally):

@@ -452,6 +452,7 @@ class WorldProcess:
             "agent_busy_s": {u: f.stats.get("busy_s") for u, f in sorted(self.finals.items())},
             "agent_prepared_steps": {u: f.stats.get("prepared_steps") for u, f in sorted(self.finals.items())},
             "radio_bundles_put": int(sum(f.stats.get("bundles_put", 0.0) for f in self.finals.values())),
+            "radio_greetings_answered": int(sum(f.stats.get("greetings_answered", 0.0) for f in self.finals.values())),
         }
         if self.recording is not None:
             self.recording.close(summary["comm"])
