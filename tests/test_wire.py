@@ -594,10 +594,11 @@ def test_the_compiled_digest_pass_accepts_exactly_what_the_python_checks_do() ->
             refused += 1
             continue
         assert got is not None, pairs
-        origins, seqs = got
-        assert origins == want[0] and np.frombuffer(seqs, dtype=np.int64).tolist() == want[1]
+        origins, seqs, top = got
+        assert origins == want[0] and np.frombuffer(seqs, dtype=np.int64).tolist() == want[1] and top == max(want[1])
         assert origins is known  # the same names as the known ones, in order: their tuple
         assert wire._ddigest(pairs) == wire._ddigest_checked(pairs)
+        assert wire._ddigest(pairs).top == wire._ddigest_checked(pairs).top == max(want[1])  # given, and computed
         accepted += 1
     assert accepted > 500 and refused > 1500
 

@@ -21,7 +21,7 @@ is_name(PyObject *o)
     return n >= 1 && n <= MAX_NAME;
 }
 
-/* digest_columns(pairs, known) -> (origins, seqs) or None.
+/* digest_columns(pairs, known) -> (origins, seqs, top) or None.
  *
  * pairs: the msgpack list [[origin, seq], ...] of a digest (not empty).
  * Accepted when every entry is a list of 2, its origin a name, its seq an
@@ -30,7 +30,8 @@ is_name(PyObject *o)
  * by known[i] itself (known: a tuple of names, the origins met last), and
  * known itself when every one is: a receiver's digests usually name the
  * swarm's ids in order, and identical strings compare and hash at once;
- * seqs is the bytes of the seqs as native int64. */
+ * seqs is the bytes of the seqs as native int64, top the highest of them
+ * (a receiver checks it against the bundle's step). */
 static PyObject *
 digest_columns(PyObject *self, PyObject *args)
 {
@@ -47,6 +48,7 @@ digest_columns(PyObject *self, PyObject *args)
     int64_t *out = (int64_t *)PyBytes_AS_STRING(seqs);
     int same = n == nk;
     PyObject *prev = NULL;
+    long long top = -1;
     for (Py_ssize_t i = 0; i < n; i++) {
         PyObject *p = PyList_GET_ITEM(pairs, i);
         if (!PyList_CheckExact(p) || PyList_GET_SIZE(p) != 2)
@@ -79,6 +81,7 @@ digest_columns(PyObject *self, PyObject *args)
         Py_INCREF(o);
         PyTuple_SET_ITEM(origins, i, o);
         out[i] = (int64_t)v;
+        top = v > top ? v : top;
         prev = o;
     }
     if (same) {
@@ -86,7 +89,7 @@ digest_columns(PyObject *self, PyObject *args)
         Py_INCREF(known);
         origins = known;
     }
-    return Py_BuildValue("NN", origins, seqs);
+    return Py_BuildValue("NNL", origins, seqs, top);
 refuse:
     Py_XDECREF(origins);
     Py_XDECREF(seqs);
@@ -98,7 +101,7 @@ fail:
 }
 
 static PyMethodDef methods[] = {
-    {"digest_columns", digest_columns, METH_VARARGS, "digest_columns(pairs, known) -> (origins, seqs bytes) | None"},
+    {"digest_columns", digest_columns, METH_VARARGS, "digest_columns(pairs, known) -> (origins, seqs bytes, top) | None"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -64,6 +64,8 @@ def _within(facts: RunFacts, x_m: float, y_m: float) -> bool:
 def _inside(facts: RunFacts, xy: np.ndarray, what: str) -> None:
     """Every row of ``xy`` (metres) inside the map, give or take ``MARGIN_M``
     (a few rows at most: plain floats are faster than array operations here)."""
+    if not len(xy):  # (most records saw nothing)
+        return
     if not all(_within(facts, x, y) for x, y in xy.reshape(-1, 2).tolist()):
         raise WireError("outside", f"{what} outside the {facts.size_m[0]:g} x {facts.size_m[1]:g} m map")
 
@@ -73,9 +75,11 @@ def check_points(facts: RunFacts, xy: np.ndarray, what: str) -> None:
     _inside(facts, xy, what)
 
 
-def _pose(facts: RunFacts, pose: Pose, what: str) -> None:
+def _pose(facts: RunFacts, pose: Pose, owner: str, what: str) -> None:
+    """``owner``'s pose inside the map, give or take ``MARGIN_M`` (the message,
+    ``owner`` then ``what``, is written only for a failure)."""
     if not _within(facts, pose.x_m, pose.y_m):
-        raise WireError("outside", f"{what} outside the {facts.size_m[0]:g} x {facts.size_m[1]:g} m map")
+        raise WireError("outside", f"{owner}{what} outside the {facts.size_m[0]:g} x {facts.size_m[1]:g} m map")
 
 
 def _shape(facts: RunFacts, shape: tuple[int, ...], what: str) -> None:
@@ -86,7 +90,7 @@ def _shape(facts: RunFacts, shape: tuple[int, ...], what: str) -> None:
 def check_obs(msg: ObsMessage, facts: RunFacts, now: int) -> None:
     _member(facts, msg.uav, "observation for")
     _step(facts, msg.step, now, "observation of")
-    _pose(facts, msg.pose, f"{msg.uav}'s pose")
+    _pose(facts, msg.pose, msg.uav, "'s pose")
     _inside(facts, msg.detections, "a detection")
     for u in msg.live:
         _member(facts, u, "live")
@@ -96,7 +100,7 @@ def _record(rec: ObsRecord, facts: RunFacts, bundle_step: int) -> None:
     _member(facts, rec.origin, "a record's origin")
     if rec.step > bundle_step or rec.seq > bundle_step:
         raise WireError("ahead", f"a record of {rec.origin} step {rec.step} (seq {rec.seq}) in a bundle of step {bundle_step}")
-    _pose(facts, rec.pose, f"{rec.origin}'s record's pose")
+    _pose(facts, rec.pose, rec.origin, "'s record's pose")
     _inside(facts, rec.detections, "a record's detection")
 
 
@@ -104,8 +108,8 @@ def _digest(digest: Digest, facts: RunFacts, bundle_step: int) -> None:
     if not facts.uavs.issuperset(digest.origins):  # (a swarm's digest has an entry per UAV: one C-level pass)
         for origin in digest.origins:
             _member(facts, origin, "a digest's origin")
-    if len(digest) and int(digest.seqs.max()) > bundle_step:
-        raise WireError("ahead", f"a digest holds seq {int(digest.seqs.max())} in a bundle of step {bundle_step}")
+    if digest.top > bundle_step:
+        raise WireError("ahead", f"a digest holds seq {digest.top} in a bundle of step {bundle_step}")
 
 
 def check_bundle(bundle: RadioBundle, facts: RunFacts, now: int) -> None:
@@ -123,7 +127,7 @@ def check_bundle_head(bundle: RadioBundle, facts: RunFacts, now: int) -> None:
 
 
 def check_bundle_body(bundle: RadioBundle, facts: RunFacts) -> None:
-    _pose(facts, bundle.pose, f"{bundle.sender}'s pose")
+    _pose(facts, bundle.pose, bundle.sender, "'s pose")
     for rec in bundle.records:
         _record(rec, facts, bundle.step)
     _digest(bundle.digest, facts, bundle.step)

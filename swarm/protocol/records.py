@@ -7,6 +7,7 @@ frame (origin at the lower-left corner).
 
 from __future__ import annotations
 
+import functools
 import operator
 import struct
 from collections.abc import Iterable, Iterator
@@ -88,14 +89,21 @@ class Digest:
         object.__setattr__(self, "seqs", seqs)
 
     @classmethod
-    def checked(cls, origins: tuple[str, ...], seqs: np.ndarray) -> "Digest":
+    def checked(cls, origins: tuple[str, ...], seqs: np.ndarray, top: int | None = None) -> "Digest":
         """A digest of what its caller has checked as ``__post_init__`` would:
         origins strictly increasing, seqs a read-only int64 array of as many,
-        none below -1 (the wire's decoder)."""
+        none below -1, ``top`` their highest if known (the wire's decoder)."""
         digest = object.__new__(cls)
         object.__setattr__(digest, "origins", origins)
         object.__setattr__(digest, "seqs", seqs)
+        if top is not None:
+            digest.__dict__["top"] = top  # what the cached property gives
         return digest
+
+    @functools.cached_property
+    def top(self) -> int:
+        """The highest seq (-1 when empty): a receiver checks it against the bundle's step."""
+        return int(self.seqs.max()) if len(self.seqs) else -1
 
     @classmethod
     def of(cls, pairs: "Iterable[tuple[str, int]] | Digest") -> "Digest":

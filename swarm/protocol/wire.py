@@ -405,7 +405,7 @@ def _ddigest(x: Any) -> Digest:
         got = _wirec.digest_columns(pairs, _last_origins[0])
         if got is not None:
             _last_origins[0] = got[0]
-            return Digest.checked(got[0], np.frombuffer(got[1], dtype=np.int64))
+            return Digest.checked(got[0], np.frombuffer(got[1], dtype=np.int64), got[2])
     return _ddigest_checked(pairs)
 
 
