@@ -129,6 +129,7 @@ def test_a_mission_on_the_numpy_kernels_gives_the_compiled_ones_bits(monkeypatch
     compiled = rows_and_summary()
     for name, f in kernels.NUMPY.items():
         monkeypatch.setattr(kernels, name, f)
+    monkeypatch.setattr(kernels, "footprint_cells_compiled", None)
     monkeypatch.setattr(kalman, "_c_predict", kalman._predict)
     monkeypatch.setattr(kalman, "_c_update", kalman._update)
     on_numpy = rows_and_summary()
@@ -169,6 +170,34 @@ def test_the_footprint_window_is_the_cells_whose_centres_the_camera_sees(impl: s
         assert (out[n:] == -7).all()  # nothing written past the count
         sizes.append(n)
     assert min(sizes) == 0 and max(sizes) > 100  # views off the map and wide ones were both tried
+
+
+@pytest.mark.skipif(not kernels.COMPILED, reason="the compiled kernels are not built (no C compiler)")
+def test_the_compiled_footprint_call_gives_the_python_paths_cells(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``camera.footprint_cells`` in one compiled call and on the Python path
+    (window, coefficients, the window kernel): the same cells, in order, on
+    random poses (tilted, panned, near and past the map's edges, on cell
+    boundaries) and on the default map's grid."""
+    from swarm.core import camera
+
+    rng = np.random.default_rng(23)
+    sizes = []
+    for grid in (Grid((600.0, 400.0), 20.0), Grid((2560.0, 1520.0), 20.0), Grid((500.0, 300.0), 7.0)):
+        w, h = grid.size_m
+        for i in range(400):
+            pose = camera.CameraPose(float(rng.uniform(-400, w + 400)), float(rng.uniform(-400, h + 400)),
+                                     float(rng.uniform(40, 320)), float(rng.uniform(-7, 7)),
+                                     float(rng.uniform(-3, 3)) if i % 2 else 0.0, float(rng.uniform(0, 1.4)) if i % 3 else 0.0)
+            if i % 5 == 0:  # on cell boundaries, axis-aligned: the ties
+                pose = camera.CameraPose(round(pose.x_m, -1), round(pose.y_m, -1), pose.h_m, 0.0, 0.0, 0.0)
+            fov_rad, range_m = float(rng.uniform(0.3, 1.6)), float(rng.uniform(30, 600))
+            compiled = camera.footprint_cells(grid, pose, fov_rad, range_m)
+            with monkeypatch.context() as mp:
+                mp.setattr(kernels, "footprint_cells_compiled", None)
+                python = camera.footprint_cells(grid, pose, fov_rad, range_m)
+            assert compiled.dtype == python.dtype and compiled.tolist() == python.tolist(), (grid.size_m, i, pose)
+            sizes.append(compiled.size)
+    assert sizes.count(0) > 50 and max(sizes) > 1000  # views off the map (or out of range) and wide ones
 
 
 @pytest.mark.skipif(not kernels.COMPILED, reason="the compiled kernels are not built (no C compiler)")

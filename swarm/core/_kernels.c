@@ -390,6 +390,84 @@ footprint_window(PyObject *self, PyObject *args)
     return PyLong_FromSsize_t(n);
 }
 
+/* The first and one-past-last index of the cells whose centres may lie within r of c
+ * (grid.Grid.window: floor((c - r) / cell) and ceil((c + r) / cell) + 1, clipped to [0, n]). */
+static void
+window_range(double c, double r, double cell, Py_ssize_t n, Py_ssize_t *lo, Py_ssize_t *hi)
+{
+    double f0 = floor((c - r) / cell), f1 = ceil((c + r) / cell) + 1.0;
+    *lo = f0 < 0.0 ? 0 : (f0 > (double)n ? n : (Py_ssize_t)f0);
+    Py_ssize_t h = f1 > (double)n ? n : (f1 < 0.0 ? 0 : (Py_ssize_t)f1);
+    *hi = h < *lo ? *lo : h;
+}
+
+/* footprint_cells(x, y, h, heading, pan, tilt, fov, range, radius, cell, centres_x, centres_y, out) -> n:
+ * camera.footprint_cells in one call: the window of cells around (x, y)
+ * within the ground radius (Grid.window), the view pyramid's coefficients
+ * (camera._coefficients, the same float operations in the same order) and
+ * footprint_window's tests on the window's centre offsets; the sorted flat
+ * indices into out (intp); returns their count (-1: out too small). */
+static PyObject *
+footprint_cells(PyObject *self, PyObject *args)
+{
+    double x, y, h, heading, pan, tilt, fov, range, radius, cell;
+    PyObject *o[3];
+    Py_buffer b[3];
+    if (!PyArg_ParseTuple(args, "ddddddddddOOO", &x, &y, &h, &heading, &pan, &tilt, &fov, &range, &radius, &cell,
+                          &o[0], &o[1], &o[2]))
+        return NULL;
+    const char *names[3] = {"centres_x", "centres_y", "out"};
+    for (int i = 0; i < 3; i++) {
+        int ok = i < 2 ? get_buffer(o[i], &b[i], 0, 'd', 8, names[i])
+                       : get_buffer(o[i], &b[i], 1, 'n', (Py_ssize_t)sizeof(Py_ssize_t), names[i]);
+        if (ok != 0) {
+            release_all(b, i);
+            return NULL;
+        }
+    }
+    const double *cx = (const double *)b[0].buf, *cy = (const double *)b[1].buf;
+    Py_ssize_t nx = b[0].len / 8, ny = b[1].len / 8, room = b[2].len / (Py_ssize_t)sizeof(Py_ssize_t);
+    Py_ssize_t ix0, ix1, iy0, iy1;
+    window_range(x, radius, cell, nx, &ix0, &ix1);
+    window_range(y, radius, cell, ny, &iy0, &iy1);
+    if ((ix1 - ix0) * (iy1 - iy0) > room) {
+        release_all(b, 3);
+        return PyLong_FromLong(-1);
+    }
+    /* camera._axes and _faces: a (optical axis), u (image up), r (image right); faces A dx + B dy + C >= 0 */
+    double phi = heading + pan;
+    double cp = cos(phi), sp = sin(phi), ct = cos(tilt), st = sin(tilt);
+    double a[3] = {st * cp, st * sp, -ct}, u[3] = {ct * cp, ct * sp, st}, rv[3] = {sp, -cp, 0.0};
+    double t = tan(0.5 * fov), c[15];
+    const double *vs[2] = {rv, u};
+    for (int f = 0; f < 4; f++) {
+        const double *v = vs[f / 2];
+        double sgn = f % 2 == 0 ? 1.0 : -1.0;
+        c[f] = -(t * a[0] - sgn * v[0]);       /* camera._coefficients: -A */
+        c[5 + f] = t * a[1] - sgn * v[1];      /* B */
+        c[10 + f] = -(t * a[2] - sgn * v[2]) * h; /* C */
+    }
+    c[4] = 1.0;
+    c[9] = -1.0;
+    c[14] = range * range - h * h; /* the ground radius squared */
+    Py_ssize_t *out = (Py_ssize_t *)b[2].buf, n = 0;
+    for (Py_ssize_t iy = iy0; iy < iy1; iy++) { /* footprint_window's loop */
+        double dy = cy[iy] - y, r[5];
+        for (int k = 0; k < 4; k++)
+            r[k] = c[5 + k] * dy + c[10 + k];
+        double yy = dy * dy;
+        yy = yy * c[9];
+        r[4] = yy + c[14];
+        for (Py_ssize_t ix = ix0; ix < ix1; ix++) {
+            double dx = cx[ix] - x;
+            if (c[0] * dx <= r[0] && c[1] * dx <= r[1] && c[2] * dx <= r[2] && c[3] * dx <= r[3] && dx * dx <= r[4])
+                out[n++] = iy * nx + ix;
+        }
+    }
+    release_all(b, 3);
+    return PyLong_FromSsize_t(n);
+}
+
 /* numpy's pairwise summation of n doubles at a stride of st doubles (its
  * loops_utils.h.src): the bits of np.add.reduce along a contiguous axis
  * of up to 8192 items (numpy's buffer: one inner loop a row). */
@@ -495,6 +573,8 @@ static PyMethodDef methods[] = {
     {"imprint_exponent", imprint_exponent, METH_VARARGS, "imprint_exponent(cy, cx, y0, x0, r2, two_s2, v, inside)"},
     {"imprint_rescale", imprint_rescale, METH_VARARGS, "imprint_rescale(g, g_rim) in place"},
     {"footprint_window", footprint_window, METH_VARARGS, "footprint_window(coef, dx, dy, base, nx, out) -> n"},
+    {"footprint_cells", footprint_cells, METH_VARARGS,
+     "footprint_cells(x, y, h, heading, pan, tilt, fov, range, radius, cell, centres_x, centres_y, out) -> n"},
     {"kf_predict", kf_predict, METH_VARARGS, "kf_predict(F, Q, x, P, x_out, P_out)"},
     {"kf_update", kf_update, METH_VARARGS, "kf_update(H, R, x, P, z, x_out, P_out) -> bool"},
     {"segment_sums", segment_sums, METH_VARARGS, "segment_sums(world, q, mask, cell_m, size_x, size_y, scores, sums)"},

@@ -96,10 +96,15 @@ def footprint_cells(
 
     Only the cells of ``grid.window`` around the camera's ground point, with
     the ground radius, are evaluated, in one compiled pass
-    (``kernels.footprint_window``: the same float operations as ``seen``)."""
+    (``kernels.footprint_window``: the same float operations as ``seen``);
+    where the extension is built, window, coefficients and pass are one call
+    (``kernels.footprint_cells_compiled``, the same bits)."""
     radius = ground_radius_m(pose.h_m, range_m)
     if radius <= 0.0:
         return np.empty(0, dtype=np.int64)
+    if kernels.footprint_cells_compiled is not None:  # the below in one call (an agent computes one per peer a step)
+        pose6 = (pose.x_m, pose.y_m, pose.h_m, pose.heading_rad, pose.pan_rad, pose.tilt_rad)
+        return kernels.footprint_cells_compiled(pose6, fov_rad, range_m, radius, grid.cell_m, grid.centres_x, grid.centres_y)
     sy, sx = grid.window((pose.x_m, pose.y_m), radius)
     coef = _coefficients(pose, fov_rad, range_m)
     dx, dy = grid.centres_x[sx] - pose.x_m, grid.centres_y[sy] - pose.y_m

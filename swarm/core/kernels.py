@@ -115,6 +115,19 @@ def _footprint_window(coef: np.ndarray, dx: np.ndarray, dy: np.ndarray, base: in
     return n
 
 
+def _footprint_cells_compiled(pose6: tuple[float, float, float, float, float, float], fov_rad: float, range_m: float,
+                              radius_m: float, cell_m: float, centres_x: np.ndarray, centres_y: np.ndarray) -> np.ndarray:
+    """``camera.footprint_cells`` in one compiled call (``_kernels.footprint_cells``: the same
+    window, coefficients and tests, the same float operations): pose6 is the camera's x, y, h,
+    heading, pan and tilt (``footprint_cells_compiled``: this where the extension is built, else None)."""
+    side = int(2.0 * radius_m / cell_m) + 3  # a window's cells a side, at most
+    out = np.empty(min(side, centres_x.size) * min(side, centres_y.size), dtype=np.intp)
+    n = _kernels.footprint_cells(*pose6, fov_rad, range_m, radius_m, cell_m, centres_x, centres_y, out)
+    if n < 0:
+        raise ValueError(f"footprint_cells: a window of more than {out.size} cells")
+    return out[:n].copy()
+
+
 def footprint_indices(coef: np.ndarray, dx: np.ndarray, dy: np.ndarray, base: int, nx: int) -> np.ndarray:
     """:func:`footprint_window`'s indices as a new intp array."""
     out = np.empty(dx.size * dy.size, dtype=np.intp)
@@ -145,6 +158,7 @@ bayes_no_detection = _kernels.bayes_no_detection if _kernels is not None else _b
 imprint_exponent = _kernels.imprint_exponent if _kernels is not None else _imprint_exponent
 imprint_rescale = _kernels.imprint_rescale if _kernels is not None else _imprint_rescale
 footprint_window = _kernels.footprint_window if _kernels is not None else _footprint_window
+footprint_cells_compiled = _footprint_cells_compiled if _kernels is not None else None
 SEGMENT_POINTS_C = 8192  # the C's bound: numpy reduces a longer row in chunks of its buffer, another order
 
 
