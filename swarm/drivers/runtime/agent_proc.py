@@ -160,7 +160,8 @@ class Agent:
         self.brain = AgentBrain(sc, uav_id, model)
         self.radio = NetemRadio(netem_config(sc), sc.mission.dt_s)
         self.poses: dict[int, tuple[float, float]] = {}  # own position per step: netem's range test
-        self.unfiled: list[tuple[RadioBundle, float, int]] = []  # (bundle, sent, size) heard before own pose of their step
+        # per step, the (bundle, sent, size) heard before this UAV's own pose of that step
+        self.unfiled: dict[int, list[tuple[RadioBundle, float, int]]] = {}
         self.bad = BadInput(shared=shared)
         self.notify = asyncio.Event()
         self.stop = asyncio.Event()
@@ -234,7 +235,7 @@ class Agent:
                 self.latency.add(max(0.0, arrived_s - sent_wall_s))
                 self.waits.add(max(0.0, now - arrived_s))
             self.held[bundle.sender] = bundle.step
-            self.unfiled.append((bundle, sent_wall_s, wire.radio_size(len(s.payload), sent_wall_s)))
+            self.unfiled.setdefault(bundle.step, []).append((bundle, sent_wall_s, wire.radio_size(len(s.payload), sent_wall_s)))
         self._file()
 
     def _stop_if_left(self) -> None:
@@ -284,17 +285,19 @@ class Agent:
         return True
 
     def _file(self) -> None:
-        """Hand heard bundles to netem once this UAV's own position at their step is known."""
-        waiting = []
-        for bundle, sent_wall_s, size in self.unfiled:
-            xy = self.poses.get(bundle.step)
-            if xy is None:
-                if self.step < 0 or bundle.step > self.step:  # its step is still to come here
-                    waiting.append((bundle, sent_wall_s, size))
-                continue  # else not for this UAV: it was not in the world at that step (it joined, or froze)
-            wall = sent_wall_s if self.mode == "realtime" else None
-            self.radio.send(bundle.step, bundle, {self.id: xy}, wall, size)
-        self.unfiled = waiting
+        """Hand heard bundles to netem once this UAV's own position at their
+        step is known, step by step (each sender's bundles in their order).
+        Those waiting are looked at a step at a time, not a bundle at a
+        time: a realtime agent behind its peers holds a few steps of them,
+        and looking at each on every pump made it fall further behind."""
+        wall = self.mode == "realtime"
+        for step in sorted(self.unfiled):
+            xy = self.poses.get(step)
+            if xy is None and (self.step < 0 or step > self.step):  # its step is still to come here
+                continue
+            for bundle, sent_wall_s, size in self.unfiled.pop(step):
+                if xy is not None:  # (else not for this UAV: it was not in the world at that step; it joined, or froze)
+                    self.radio.send(step, bundle, {self.id: xy}, sent_wall_s if wall else None, size)
 
     def _next_obs(self) -> ObsMessage | None:
         while (s := self.obs_sub.get_nowait()) is not None:

@@ -171,8 +171,8 @@ class WorldProcess:
             started = time.perf_counter()
             if self.mode == "lockstep":
                 await self._lockstep()
-            while self.mode == "realtime" and not self.side.done() and not self.stop.is_set():
-                await self._realtime_step()
+            if self.mode == "realtime":
+                await self._realtime()
             wall_s = time.perf_counter() - started
             self._publish_progress(force=True)  # the last step, whatever the rate limit held back
             self.interrupted = self.stop.is_set()
@@ -346,11 +346,24 @@ class WorldProcess:
         what = lambda: f"the commands of step {k} from {sorted(set(obs) - set(self.cmds))}"  # noqa: E731
         await wait_for(self.notify, ready, STEP_TIMEOUT_S, what)
 
-    async def _realtime_step(self) -> None:
-        """One tick of realtime mode. Tick n (from the first) is due at
-        start + n * dt on the event loop's clock, so a slow tick does not
-        push the ones after it; ``tick_lateness_ms`` keeps how late each
-        began (0 when on time)."""
+    async def _realtime(self) -> None:
+        """The realtime ticks, pipelined as in lockstep: a tick's oracle fold
+        and metrics are computed in the next tick's window, once its
+        observations are out (a metric step's 64 maps take tens of ms: at
+        the tick's end they made the next tick late)."""
+        pending: Settled | None = None
+        while not self.side.done() and not self.stop.is_set():
+            pending = await self._realtime_step(pending)
+        if pending is not None:
+            self.side.measure(pending)
+            self._publish_progress()
+
+    async def _realtime_step(self, pending: Settled | None) -> Settled:
+        """One tick of realtime mode; ``pending``: the last tick's step, to
+        measure once this tick's observations are out. Tick n (from the
+        first) is due at start + n * dt on the event loop's clock, so a slow
+        tick does not push the ones after it; ``tick_lateness_ms`` keeps how
+        late each began (0 when on time). Returns the step settled."""
         k = self.side.step
         loop = asyncio.get_running_loop()
         now = loop.time()
@@ -360,6 +373,9 @@ class WorldProcess:
         self.tick_lateness_ms.append(max(0.0, now - due) * 1e3)
         tick_end = due + self.sc.mission.dt_s
         obs = await self._begin_step()
+        if pending is not None:
+            self.side.measure(pending)
+            self._publish_progress()
         while (left := tick_end - loop.time()) > 0 and not self.stop.is_set():
             self.notify.clear()
             self._pump(k)
@@ -371,8 +387,7 @@ class WorldProcess:
         for uid in sorted(obs):
             if uid in self.members.dead:
                 self.side.kill(uid)
-        self.side.measure(self._settle({u: o for u, o in obs.items() if u not in self.members.dead}))
-        self._publish_progress()
+        return self._settle({u: o for u, o in obs.items() if u not in self.members.dead})
 
     def _settle(self, obs: dict[str, Any]) -> Settled:
         """:meth:`WorldSide.settle` of the step with the commands heard for
