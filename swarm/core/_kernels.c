@@ -342,6 +342,22 @@ kf_update(PyObject *self, PyObject *args)
     Py_RETURN_TRUE;
 }
 
+/* Buffers of n objects: read-only doubles, then the last a writable intp array (the cells out); -1 with
+ * the error set (and nothing held) if one is not. */
+static int
+doubles_then_indices(PyObject **o, Py_buffer *b, int n, const char **names)
+{
+    for (int i = 0; i < n; i++) {
+        int ok = i < n - 1 ? get_buffer(o[i], &b[i], 0, 'd', 8, names[i])
+                           : get_buffer(o[i], &b[i], 1, 'n', (Py_ssize_t)sizeof(Py_ssize_t), names[i]);
+        if (ok != 0) {
+            release_all(b, i);
+            return -1;
+        }
+    }
+    return 0;
+}
+
 /* footprint_window(coef, dx, dy, base, nx, out) -> n: the flat indices
  * base + iy * nx + ix (iy over dy, ix over dx, in that order) of the window
  * cells whose offsets (dx[ix], dy[iy]) pass all five tests L <= R of
@@ -357,14 +373,8 @@ footprint_window(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "OOOnnO", &o[0], &o[1], &o[2], &base, &nx, &o[3]))
         return NULL;
     const char *names[4] = {"coef", "dx", "dy", "out"};
-    for (int i = 0; i < 4; i++) {
-        int ok = i < 3 ? get_buffer(o[i], &b[i], 0, 'd', 8, names[i])
-                       : get_buffer(o[i], &b[i], 1, 'n', (Py_ssize_t)sizeof(Py_ssize_t), names[i]);
-        if (ok != 0) {
-            release_all(b, i);
-            return NULL;
-        }
-    }
+    if (doubles_then_indices(o, b, 4, names) != 0)
+        return NULL;
     Py_ssize_t mx = b[1].len / 8, my = b[2].len / 8;
     if (b[0].len != 15 * 8 || b[3].len / (Py_ssize_t)sizeof(Py_ssize_t) < mx * my) {
         release_all(b, 4);
@@ -417,14 +427,8 @@ footprint_cells(PyObject *self, PyObject *args)
                           &o[0], &o[1], &o[2]))
         return NULL;
     const char *names[3] = {"centres_x", "centres_y", "out"};
-    for (int i = 0; i < 3; i++) {
-        int ok = i < 2 ? get_buffer(o[i], &b[i], 0, 'd', 8, names[i])
-                       : get_buffer(o[i], &b[i], 1, 'n', (Py_ssize_t)sizeof(Py_ssize_t), names[i]);
-        if (ok != 0) {
-            release_all(b, i);
-            return NULL;
-        }
-    }
+    if (doubles_then_indices(o, b, 3, names) != 0)
+        return NULL;
     const double *cx = (const double *)b[0].buf, *cy = (const double *)b[1].buf;
     Py_ssize_t nx = b[0].len / 8, ny = b[1].len / 8, room = b[2].len / (Py_ssize_t)sizeof(Py_ssize_t);
     Py_ssize_t ix0, ix1, iy0, iy1;
