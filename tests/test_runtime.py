@@ -151,6 +151,7 @@ async def test_realtime_mode_ticks_on_the_wall_clock(tmp_path: Path) -> None:
         await live.wait_finished(60)
         summary = live.summary()
     assert summary["mode"] == "realtime" and summary["steps"] == 20
+    assert [r["step"] for r in _timeline(tmp_path)] == list(range(20))  # each tick measured once, the last one too
     assert summary["wall_time_s"] >= 5.5  # 20 ticks of 0.3 s of wall time (how much later is the machine's)
     assert time.monotonic() - t0 >= 6.0
     rt = summary["runtime"]  # measured latencies (their size is swarm bench's: radio_latency_p50_ms)
