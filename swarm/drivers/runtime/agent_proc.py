@@ -18,6 +18,10 @@ off to ``GREET_MAX_S``) until its first
 observation. So when step 0 begins every path between two UAVs has carried a
 message, and no bundle of step 0 can be put before its receivers'
 subscriptions reach the sender (a lost bundle would stall the lockstep).
+Nor does it take its first observation before the world's subscription to
+its commands has reached it: through linked routers the observation can
+come first, and a command put then reaches nobody (the world's mirror of
+this is ``WorldProcess._await_listening``).
 
 The agent stops on the world's or the launcher's ``stop``, on SIGINT or
 SIGTERM, or when the launcher it was started by is gone; before leaving it
@@ -34,6 +38,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import math
 import time
 from collections.abc import Callable, Sequence
 
@@ -77,6 +82,7 @@ GREET_BACKOFF = 1.5
 GREET_MAX_S = 0.5
 POSE_MEMORY = 10_000  # steps of own positions kept for late bundles
 FINAL_LINGER_S = 10.0  # after the final map, at most this long until the world leaves
+LISTEN_POLL_S = 0.01  # before the first step: how often it looks whether the world's subscription has come
 
 
 class _FanOut(asyncio.Event):
@@ -173,6 +179,9 @@ class Agent:
         self.busy_s = 0.0  # time spent stepping (brain, encode, publish), for the runtime counters
         self.bundles_put = 0  # radio bundles of its steps put on the bus (against what its peers' netem heard)
         self.greetings_answered = 0  # greetings of peers not alive answered while stepping (_answer)
+        self.obs_taken: bytes | None = None  # the last observation taken, as received (a repeat is the same bytes)
+        self.cmd_put: bytes | None = None  # the command of its last step, as put (a repeat is answered with it)
+        self.obs_repeats = 0  # repeats of an observation answered
         self.step = -1
         self.last_seq: int | None = None  # the number of its last record
         self.token: Token | None = None  # declared once every peer has been heard (_greet)
@@ -301,6 +310,10 @@ class Agent:
 
     def _next_obs(self) -> ObsMessage | None:
         while (s := self.obs_sub.get_nowait()) is not None:
+            if s.payload == self.obs_taken and self.cmd_put is not None:  # the world's repeat: its command again
+                self.bus.put(keys.cmd(self.run, self.id), self.cmd_put)  # (WorldProcess._await_cmds)
+                self.obs_repeats += 1
+                continue
             msg = self.bad.decode("obs", s, claimed=lambda m: m.uav)
             if msg is None:
                 continue
@@ -309,6 +322,7 @@ class Agent:
                 continue
             if not self.bad.sane("obs", checks.check_obs, msg, self.facts, self._now_step()):
                 continue
+            self.obs_taken = s.payload
             return msg
         return None
 
@@ -428,16 +442,21 @@ class Agent:
                     raise Refused(self.refused)
                 if self.token is None:  # not alive in the run yet: no observation is for this process
                     return self.stop.is_set()
+                if not self._world_listening():  # its command would reach nobody yet: the observation waits
+                    return self.stop.is_set()
             box[0] = box[0] or self._next_obs()
             if box[0] is None:
                 self._prepare()
             return box[0] is not None or self.stop.is_set()
 
-        timeout = STARTUP_TIMEOUT_S if self.step < 0 else STEP_TIMEOUT_S
-        hint = asyncio.get_running_loop().call_later(HINT_AFTER_S, self._hint) if self.step < 0 else None
+        first = self.step < 0
+        timeout, poll_s = (STARTUP_TIMEOUT_S, LISTEN_POLL_S) if first else (STEP_TIMEOUT_S, math.inf)
+        hint = asyncio.get_running_loop().call_later(HINT_AFTER_S, self._hint) if first else None
+        what = lambda: "the world's subscription to its commands" if first and self.token is not None and \
+            not self._world_listening() else f"the observation of step {self.step + 1}"  # noqa: E731
         try:
             try:
-                await wait_for(self.notify, ready, timeout, lambda: f"the observation of step {self.step + 1}")
+                await wait_for(self.notify, ready, timeout, what, poll_s)
             except RuntimeFailure:
                 if not self.presence.away:
                     raise
@@ -447,6 +466,11 @@ class Agent:
             if hint is not None:
                 hint.cancel()
         return box[0]
+
+    def _world_listening(self) -> bool:
+        """Whether the world is alive and its subscription to this agent's
+        commands has reached this session (before the first step)."""
+        return "world" in self.members.alive and self.bus.has_subscriber(keys.cmd(self.run, self.id))
 
     def _hint(self) -> None:
         if "world" not in self.members.alive:
@@ -495,7 +519,8 @@ class Agent:
         )
         # lockstep: the command first (the world waits for it, the peers only at the next step); realtime: the
         # bundle first, so a record the world has the command of has left this process (a kill may come any time)
-        puts = [(keys.cmd(self.run, self.id), wire.encode_cmd(CmdMessage(cmd, report))), (keys.radio(self.run, self.id), radio)]
+        self.cmd_put = wire.encode_cmd(CmdMessage(cmd, report))
+        puts = [(keys.cmd(self.run, self.id), self.cmd_put), (keys.radio(self.run, self.id), radio)]
         for key, payload in puts if self.mode == "lockstep" else puts[::-1]:
             self.bus.put(key, payload)
         self.bundles_put += 1
@@ -516,7 +541,7 @@ class Agent:
         stats: dict[str, float] = {
             "radio_latency_n": float(len(self.latency)), "busy_s": self.busy_s, "prepared_steps": float(self.prepared_n),
             "max_rss_mib": max_rss_mib(), "bundles_put": float(self.bundles_put),
-            "greetings_answered": float(self.greetings_answered),
+            "greetings_answered": float(self.greetings_answered), "obs_repeats": float(self.obs_repeats),
         }
         for name, tally in (("radio_latency", self.latency), ("radio_wait", self.waits)):
             if len(tally):

@@ -4,7 +4,8 @@ It waits until every UAV of the scenario is alive, then steps. Lockstep:
 publish each live UAV's observation of k, wait until it holds the command
 of k of every live UAV (a UAV whose liveliness token goes away is dead: it
 is not waited for, leaves the world at k, and the summary says so), record,
-advance. Realtime: tick every ``dt_s`` of wall time and use the newest
+advance (a UAV's first observation since it came alive is put again while
+its command does not come: ``_await_cmds``). Realtime: tick every ``dt_s`` of wall time and use the newest
 command of each UAV, waiting for nobody. At the end it tells everyone to
 stop, collects the agents' final maps and counters, and writes the run
 folder; with ``record`` (not ``none``), the recording ``mission.mcap``,
@@ -68,6 +69,9 @@ LISTEN_POLL_S = 0.01  # how often the start-up looks whether the agents' subscri
 LAUNCHER_POLL_S = 0.5  # how often the start-up looks whether the launcher's process is still there
 DONE = "done"  # the reason of the world's own stop message
 STEPPED_KEPT = 1 << 16  # steps of "who stepped" kept: a UAV frozen longer than this waits for nobody
+REPEAT_AFTER_S = 2.0  # lockstep: a joining UAV's observation is put again if its command has not come by then
+REPEAT_MAX_S = 8.0  # (and then after twice as long each time, up to this)
+REPEAT_POLL_S = 0.25
 
 
 class WorldProcess:
@@ -89,6 +93,10 @@ class WorldProcess:
         self.last_step: dict[str, int] = {}  # UAV -> the last step it was in
         self.next_seq: dict[str, int] = {}  # realtime: UAV -> one past the newest record number it reported
         self.after_settle: list[FaultEvent] = []  # lockstep: crashes and freezes done once the step is settled
+        self.joining: set[str] = set(self.uavs)  # UAVs (re)joined whose first command has not come (_await_cmds)
+        self.obs_put: dict[str, bytes] = {}  # UAV -> its observation of this step, as put
+        self.cmd_got: dict[str, bytes] = {}  # UAV -> its last command taken, as received: a copy is no news
+        self.obs_repeats = self.cmd_copies = 0  # observations put again, copies of commands dropped
         self.finals: dict[str, FinalMessage] = {}
         n = self.notify
         self.cmd_sub = bus.subscribe(keys.all_of(run_id, "cmd"), 1 << 14, Overflow.DROP_NEWEST, n,
@@ -126,6 +134,9 @@ class WorldProcess:
                 self.interrupted = True
                 self.stop.set()
         for s in self.cmd_sub.drain():
+            if s.payload == self.cmd_got.get(keys.last_segment(s.key)):  # its answer to a repeat (_await_cmds)
+                self.cmd_copies += 1
+                continue
             msg = self.bad.decode("cmd", s, claimed=lambda m: m.command.uav)
             if msg is None or not self.bad.sane("cmd", checks.check_cmd, msg, self.facts, max(step, 0)):
                 continue
@@ -136,6 +147,8 @@ class WorldProcess:
                 self.bad.drop("cmd", "duplicate", f"{uid} step {k}")
             else:
                 self.cmds[uid] = msg
+                self.cmd_got[uid] = s.payload
+                self.joining.discard(uid)
                 seq = msg.report.seq
                 if seq is not None:
                     self.next_seq[uid] = max(self.next_seq.get(uid, 0), seq + 1)
@@ -232,11 +245,13 @@ class WorldProcess:
         k = self.side.step
         if self.confirmed is not None:
             self.confirmed.gave(k, obs)
+        self.obs_put = {}
         for uid in sorted(obs):
             o = obs[uid]
             waits = self.stepped.get(self.last_step.get(uid, -1), ())
             msg = ObsMessage(uid, k, o.pose, o.gimbal, o.detections, waits, self._seq_of(uid))
-            self.bus.put(keys.obs(self.run, uid), wire.encode_obs(msg))
+            self.obs_put[uid] = payload = wire.encode_obs(msg)
+            self.bus.put(keys.obs(self.run, uid), payload)
         return obs
 
     def _seq_of(self, uid: str) -> int:
@@ -255,6 +270,7 @@ class WorldProcess:
         for uid in natural_sorted(self._dead_and_back(k)):
             log.info("%s is alive again: back in the world at step %d", uid, k)
             self.side.rejoin(uid)
+            self.joining.add(uid)
         for e in self.side.begin():
             log.info("fault at step %d: %s %s", k, e.event, e.uav)
             if e.event == "restart":
@@ -298,6 +314,7 @@ class WorldProcess:
             await wait_for(self.notify, back, STARTUP_TIMEOUT_S,
                            lambda: f"{uid} to restart (started by hand? start its agent again)")
             await self._await_listening([uid])
+        self.joining.add(uid)
 
     async def _lockstep(self) -> None:
         """The lockstep steps, pipelined: once step k's commands are in and
@@ -339,12 +356,38 @@ class WorldProcess:
         return await self._begin_step()
 
     async def _await_cmds(self, k: int, obs: dict[str, Any]) -> None:
+        """Until every UAV observed at step ``k`` has sent its command or is
+        dead. A joining UAV's observation (its first since it came alive) is
+        put again if its command has not come within ``REPEAT_AFTER_S``, then
+        after twice as long each time: through linked routers, a put made
+        while the routes between them still form can reach nobody, although
+        this router knew the subscription (seen: the world's first
+        observations lost, the run stuck at step 0). The agent answers a
+        repeat with its command again; a copy of a command taken is no news
+        (``cmd_copies`` in the runtime counters, not bad input)."""
+        loop = asyncio.get_running_loop()
+        put_at = loop.time()
+        repeat = [put_at + REPEAT_AFTER_S, REPEAT_AFTER_S]  # when next, and the interval
+
         def ready() -> bool:
             self._pump(k)
-            return self.stop.is_set() or all(u in self.cmds or u in self.members.dead for u in obs)
+            if self.stop.is_set() or all(u in self.cmds or u in self.members.dead for u in obs):
+                return True
+            if loop.time() >= repeat[0]:
+                self._repeat_obs(k, [u for u in sorted(obs) if u in self.joining and u not in self.cmds
+                                     and u not in self.members.dead], loop.time() - put_at)
+                repeat[1] = min(2 * repeat[1], REPEAT_MAX_S)
+                repeat[0] = loop.time() + repeat[1]
+            return False
 
         what = lambda: f"the commands of step {k} from {sorted(set(obs) - set(self.cmds))}"  # noqa: E731
-        await wait_for(self.notify, ready, STEP_TIMEOUT_S, what)
+        await wait_for(self.notify, ready, STEP_TIMEOUT_S, what, REPEAT_POLL_S)
+
+    def _repeat_obs(self, k: int, uids: list[str], waited_s: float) -> None:
+        for uid in uids:
+            log.info("no command of step %d from %s %.1f s after its observation: put again", k, uid, waited_s)
+            self.bus.put(keys.obs(self.run, uid), self.obs_put[uid])
+            self.obs_repeats += 1
 
     async def _realtime(self) -> None:
         """The realtime ticks, pipelined as in lockstep: a tick's oracle fold
@@ -468,6 +511,8 @@ class WorldProcess:
             "agent_prepared_steps": {u: f.stats.get("prepared_steps") for u, f in sorted(self.finals.items())},
             "radio_bundles_put": int(sum(f.stats.get("bundles_put", 0.0) for f in self.finals.values())),
             "radio_greetings_answered": int(sum(f.stats.get("greetings_answered", 0.0) for f in self.finals.values())),
+            "obs_repeats": self.obs_repeats,
+            "cmd_copies": self.cmd_copies,
         }
         if self.recording is not None:
             self.recording.close(summary["comm"])
