@@ -143,3 +143,29 @@ def test_an_agent_answers_a_repeated_observation_with_its_command_again() -> Non
     out, repeats, bad = asyncio.run(main())
     assert len(out) == 2 and out[0] == out[1] and repeats == 1 and bad == {}
     assert wire.decode("cmd", out[0]).command.step == 0
+
+
+@pytest.mark.parametrize(("mode", "taken", "skipped"), [("realtime", 2, 2), ("lockstep", 0, 0)])
+def test_a_realtime_agent_behind_steps_on_the_newest_observation(mode: str, taken: int, skipped: int) -> None:
+    """Three observations queued: realtime takes the newest and keeps its
+    positions at the two it skips (its peers' bundles of those steps are
+    placed by netem); lockstep takes them in turn."""
+    async def main() -> tuple[int, int, dict[int, tuple[float, float]], dict[str, int]]:
+        bus = MemoryBus()
+        agent = Agent(scn.load(None), "uav-1", RUN, bus, mode, watch_launcher=False)  # type: ignore[arg-type]
+        agent.token = bus.declare_token(keys.alive(RUN, "uav-1"))
+        world = bus.declare_token(keys.alive(RUN, "world"))
+        bus.subscribe(keys.all_of(RUN, "cmd"), 16, Overflow.DROP_NEWEST)
+        for k in range(3):
+            obs = ObsMessage("uav-1", k, Pose(10.0 * k, 0.0, 150.0, 0.0), Gimbal(0.0, 0.3), np.zeros((0, 2)), ())
+            bus.put(keys.obs(RUN, "uav-1"), wire.encode_obs(obs))
+        got = await asyncio.wait_for(agent._await_obs(), 5)
+        assert got is not None
+        world.undeclare()
+        agent.check.close()
+        await bus.aclose()
+        return got.step, agent.obs_skipped, agent.poses, dict(agent.bad.counts)
+
+    step, n, poses, bad = asyncio.run(main())
+    assert (step, n, bad) == (taken, skipped, {})
+    assert poses == ({0: (0.0, 0.0), 1: (10.0, 0.0)} if mode == "realtime" else {})
