@@ -85,3 +85,40 @@ async def test_a_cut_that_lasts_past_the_grace_ends_the_agent(monkeypatch: pytes
     clock.now += pr.CUT_OFF_GRACE_S
     why = _look(members, p)
     assert why is not None and "not back in the run" in why
+
+
+async def test_an_agent_back_from_a_cut_puts_its_last_command_again() -> None:
+    """A freeze between its bundle's put and its command's (realtime's order)
+    puts the command while the session is down: lost, and the world would
+    never know that record. Back, the agent puts it again (a copy is no news)."""
+    import numpy as np
+
+    from swarm.bus.base import Overflow
+    from swarm.bus.memory import MemoryBus
+    from swarm.config import loader as scn
+    from swarm.drivers.runtime.agent_proc import Agent
+    from swarm.protocol import wire
+    from swarm.protocol.messages import Gimbal, ObsMessage, Pose
+
+    bus = MemoryBus()
+    agent = Agent(scn.load(None), "uav-1", RUN, bus, "realtime", watch_launcher=False)
+    agent.token = bus.declare_token(keys.alive(RUN, "uav-1"))
+    world = bus.declare_token(keys.alive(RUN, "world"))
+    cmds = bus.subscribe(keys.all_of(RUN, "cmd"), 16, Overflow.DROP_NEWEST)
+    agent._pump()
+    agent._step(ObsMessage("uav-1", 0, Pose(0.0, 0.0, 150.0, 0.0), Gimbal(0.0, 0.3), np.zeros((0, 2)), ()))
+    agent.token.undeclare()  # the router dropped its session: every token goes, its own too
+    world.undeclare()
+    agent._pump()
+    assert agent.presence.away and len(cmds) == 1
+    agent.token = bus.declare_token(keys.alive(RUN, "uav-1"))  # Zenoh reconnected it
+    world = bus.declare_token(keys.alive(RUN, "world"))
+    agent._pump()
+    got = [s.payload for s in cmds.drain()]
+    assert agent.presence.rejoining and len(got) == 2 and got[0] == got[1]
+    assert wire.decode("cmd", got[0]).command.step == 0
+    agent._pump()
+    assert len(cmds) == 0  # once a return
+    world.undeclare()
+    agent.check.close()
+    await bus.aclose()

@@ -358,6 +358,30 @@ doubles_then_indices(PyObject **o, Py_buffer *b, int n, const char **names)
     return 0;
 }
 
+/* The flat indices base + iy * nx + ix (iy < my, ix < mx, in that order) of
+ * the cells whose offsets (xs[ix] - x0, ys[iy] - y0) pass all five tests
+ * L <= R of camera._terms (see footprint_window), into out; their count. */
+static Py_ssize_t
+window_tests(const double *c, const double *xs, Py_ssize_t mx, double x0, const double *ys, Py_ssize_t my, double y0,
+             Py_ssize_t base, Py_ssize_t nx, Py_ssize_t *out)
+{
+    Py_ssize_t n = 0;
+    for (Py_ssize_t iy = 0; iy < my; iy++) {
+        double y = ys[iy] - y0, r[5];
+        for (int k = 0; k < 4; k++)
+            r[k] = c[5 + k] * y + c[10 + k];
+        double yy = y * y;
+        yy = yy * c[9];
+        r[4] = yy + c[14];
+        for (Py_ssize_t ix = 0; ix < mx; ix++) {
+            double x = xs[ix] - x0;
+            if (c[0] * x <= r[0] && c[1] * x <= r[1] && c[2] * x <= r[2] && c[3] * x <= r[3] && x * x <= r[4])
+                out[n++] = base + iy * nx + ix;
+        }
+    }
+    return n;
+}
+
 /* footprint_window(coef, dx, dy, base, nx, out) -> n: the flat indices
  * base + iy * nx + ix (iy over dy, ix over dx, in that order) of the window
  * cells whose offsets (dx[ix], dy[iy]) pass all five tests L <= R of
@@ -381,21 +405,7 @@ footprint_window(PyObject *self, PyObject *args)
         return PyErr_Format(PyExc_ValueError, "coef: expected 15 values; out: expected room for %zd", mx * my);
     }
     const double *c = (const double *)b[0].buf, *dx = (const double *)b[1].buf, *dy = (const double *)b[2].buf;
-    Py_ssize_t *out = (Py_ssize_t *)b[3].buf;
-    Py_ssize_t n = 0;
-    for (Py_ssize_t iy = 0; iy < my; iy++) {
-        double y = dy[iy], r[5];
-        for (int k = 0; k < 4; k++)
-            r[k] = c[5 + k] * y + c[10 + k];
-        double yy = y * y;
-        yy = yy * c[9];
-        r[4] = yy + c[14];
-        for (Py_ssize_t ix = 0; ix < mx; ix++) {
-            double x = dx[ix];
-            if (c[0] * x <= r[0] && c[1] * x <= r[1] && c[2] * x <= r[2] && c[3] * x <= r[3] && x * x <= r[4])
-                out[n++] = base + iy * nx + ix;
-        }
-    }
+    Py_ssize_t n = window_tests(c, dx, mx, 0.0, dy, my, 0.0, base, nx, (Py_ssize_t *)b[3].buf);
     release_all(b, 4);
     return PyLong_FromSsize_t(n);
 }
@@ -415,7 +425,7 @@ window_range(double c, double r, double cell, Py_ssize_t n, Py_ssize_t *lo, Py_s
  * camera.footprint_cells in one call: the window of cells around (x, y)
  * within the ground radius (Grid.window), the view pyramid's coefficients
  * (camera._coefficients, the same float operations in the same order) and
- * footprint_window's tests on the window's centre offsets; the sorted flat
+ * footprint_window's tests on the window's centre offsets (window_tests); the sorted flat
  * indices into out (intp); returns their count (-1: out too small). */
 static PyObject *
 footprint_cells(PyObject *self, PyObject *args)
@@ -454,20 +464,8 @@ footprint_cells(PyObject *self, PyObject *args)
     c[4] = 1.0;
     c[9] = -1.0;
     c[14] = range * range - h * h; /* the ground radius squared */
-    Py_ssize_t *out = (Py_ssize_t *)b[2].buf, n = 0;
-    for (Py_ssize_t iy = iy0; iy < iy1; iy++) { /* footprint_window's loop */
-        double dy = cy[iy] - y, r[5];
-        for (int k = 0; k < 4; k++)
-            r[k] = c[5 + k] * dy + c[10 + k];
-        double yy = dy * dy;
-        yy = yy * c[9];
-        r[4] = yy + c[14];
-        for (Py_ssize_t ix = ix0; ix < ix1; ix++) {
-            double dx = cx[ix] - x;
-            if (c[0] * dx <= r[0] && c[1] * dx <= r[1] && c[2] * dx <= r[2] && c[3] * dx <= r[3] && dx * dx <= r[4])
-                out[n++] = iy * nx + ix;
-        }
-    }
+    Py_ssize_t n = window_tests(c, cx + ix0, ix1 - ix0, x, cy + iy0, iy1 - iy0, y, iy0 * nx + ix0, nx,
+                                (Py_ssize_t *)b[2].buf);
     release_all(b, 3);
     return PyLong_FromSsize_t(n);
 }

@@ -183,6 +183,7 @@ class Agent:
         self.cmd_put: bytes | None = None  # the command of its last step, as put (a repeat is answered with it)
         self.obs_repeats = 0  # repeats of an observation answered
         self.obs_skipped = 0  # realtime: observations passed over for a newer one queued (_next_obs)
+        self._backs = 0  # returns from being cut off seen (presence.backs)
         self.step = -1
         self.last_seq: int | None = None  # the number of its last record
         self.token: Token | None = None  # declared once every peer has been heard (_greet)
@@ -253,6 +254,10 @@ class Agent:
         if why is not None:
             log.warning("%s: stopping", why)
             self.stop.set()
+        if self.presence.backs > self._backs:  # back from being cut off: its last command may have been put
+            self._backs = self.presence.backs  # while its session was down (a freeze between its two puts), and
+            if self.cmd_put is not None:  # the world would never hear of that record (Confirmed); a copy is no news
+                self.bus.put(keys.cmd(self.run, self.id), self.cmd_put)
 
     def _gate_step(self) -> int:
         """This agent's step, for its gates on Zenoh's thread (an int read is

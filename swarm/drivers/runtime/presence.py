@@ -40,6 +40,7 @@ class Presence:
         self.rejoining = False  # back from being cut off, until its next step
         self.gone_since: float | None = None  # when the world's or the launcher's token went
         self.departures = 0  # how often its own token went, as last seen (it may be back within one look)
+        self.backs = 0  # how often it came back from being cut off
 
     @property
     def away(self) -> bool:
@@ -85,6 +86,7 @@ class Presence:
         if {self.own, WORLD} | ({LAUNCHER} if self.watch_launcher else set()) <= self.members.alive:
             log.warning("%s: back after %.1f s cut off: rejoining at the world's next step", self.own, now - self.cut_since)
             self.cut_since, self.rejoining = None, True
+            self.backs += 1
             return False, None
         if now - self.cut_since >= CUT_OFF_GRACE_S:
             return False, f"not back in the run {CUT_OFF_GRACE_S:.0f} s after its session was dropped"

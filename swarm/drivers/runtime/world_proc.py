@@ -341,8 +341,7 @@ class WorldProcess:
                 self._ask_launcher(e)
             self.after_settle = []
             obs = await self._begin_paced() if not self.side.done() and not self.stop.is_set() else None
-            self.side.measure(settled)
-            self._publish_progress()
+            self._measure(settled)
             # where a lockstep step's wall time goes: the world's own work, and its wait for the commands
             busy_s += time.perf_counter() - t2
             self.runtime["world_wait_s"] = self.runtime.get("world_wait_s", 0.0) + (t2 - t1)
@@ -398,8 +397,7 @@ class WorldProcess:
         while not self.side.done() and not self.stop.is_set():
             pending = await self._realtime_step(pending)
         if pending is not None:
-            self.side.measure(pending)
-            self._publish_progress()
+            self._measure(pending)
 
     async def _realtime_step(self, pending: Settled | None) -> Settled:
         """One tick of realtime mode; ``pending``: the last tick's step, to
@@ -417,8 +415,7 @@ class WorldProcess:
         tick_end = due + self.sc.mission.dt_s
         obs = await self._begin_step()
         if pending is not None:
-            self.side.measure(pending)
-            self._publish_progress()
+            self._measure(pending)
         while (left := tick_end - loop.time()) > 0 and not self.stop.is_set():
             self.notify.clear()
             self._pump(k)
@@ -431,6 +428,11 @@ class WorldProcess:
             if uid in self.members.dead:
                 self.side.kill(uid)
         return self._settle({u: o for u, o in obs.items() if u not in self.members.dead})
+
+    def _measure(self, settled: Settled) -> None:
+        """A settled step's oracle fold and metrics (:meth:`WorldSide.measure`), then the progress."""
+        self.side.measure(settled)
+        self._publish_progress()
 
     def _settle(self, obs: dict[str, Any]) -> Settled:
         """:meth:`WorldSide.settle` of the step with the commands heard for
