@@ -38,7 +38,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import math
 import time
 from collections.abc import Callable, Sequence
 
@@ -469,7 +468,10 @@ class Agent:
                     raise Refused(self.refused)
                 if self.token is None:  # not alive in the run yet: no observation is for this process
                     return self.stop.is_set()
-                if not self._world_listening():  # its command would reach nobody yet: the observation waits
+                if not len(self.obs_sub):  # (a sample wakes it)
+                    return self.stop.is_set()
+                if not self._world_listening():  # its command would reach nobody yet: the observation waits,
+                    asyncio.get_running_loop().call_later(LISTEN_POLL_S, self.notify.set)  # looked at again soon
                     return self.stop.is_set()
             box[0] = box[0] or self._next_obs()
             if box[0] is None:
@@ -477,13 +479,13 @@ class Agent:
             return box[0] is not None or self.stop.is_set()
 
         first = self.step < 0
-        timeout, poll_s = (STARTUP_TIMEOUT_S, LISTEN_POLL_S) if first else (STEP_TIMEOUT_S, math.inf)
+        timeout = STARTUP_TIMEOUT_S if first else STEP_TIMEOUT_S
         hint = asyncio.get_running_loop().call_later(HINT_AFTER_S, self._hint) if first else None
-        what = lambda: "the world's subscription to its commands" if first and self.token is not None and \
+        what = lambda: "the world's subscription to its commands" if first and len(self.obs_sub) and \
             not self._world_listening() else f"the observation of step {self.step + 1}"  # noqa: E731
         try:
             try:
-                await wait_for(self.notify, ready, timeout, what, poll_s)
+                await wait_for(self.notify, ready, timeout, what)
             except RuntimeFailure:
                 if not self.presence.away:
                     raise
