@@ -87,8 +87,9 @@ def test_an_agent_takes_its_first_observation_once_the_world_hears_its_commands(
 def test_a_joining_uavs_observation_is_put_again_until_its_command_comes(tmp_path: Path,
                                                                         monkeypatch: pytest.MonkeyPatch) -> None:
     """The world's first observations lost (routes still forming): they are put
-    again, the same bytes, until the commands come; a copy of a command taken
-    is no news, and no bad input."""
+    again, the same bytes, until the commands come; as many copies of a
+    command taken as were asked for (and one) are no news, any more are
+    duplicates, bad input as before."""
     import helpers_runtime as h
 
     monkeypatch.setattr(world_proc, "REPEAT_AFTER_S", 0.2)
@@ -110,13 +111,18 @@ def test_a_joining_uavs_observation_is_put_again_until_its_command_comes(tmp_pat
             bus.put(keys.cmd(RUN, u), payload)
         await asyncio.wait_for(waiting, 5)
         bus.put(keys.cmd(RUN, "uav-1"), cmds["uav-1"])  # the agent's answer to a repeat that crossed its command
+        bus.put(keys.cmd(RUN, "uav-1"), cmds["uav-1"])  # and to the one after: one repeat
+        world._pump(0)
+        copies = world.cmd_copies
+        for _ in range(2):  # more copies than repeats were put, and the one a return from a cut may add
+            bus.put(keys.cmd(RUN, "uav-1"), cmds["uav-1"])
         world._pump(0)
         world.check.close()
         await bus.aclose()
-        return repeats, world.cmd_copies, dict(world.bad.counts)
+        return repeats, copies, dict(world.bad.counts)
 
     repeats, copies, bad = asyncio.run(main())
-    assert repeats == [1, 1] and copies == 1 and bad == {}
+    assert repeats == [1, 1] and copies == 2 and bad == {"cmd/duplicate": 2}
 
 
 def test_an_agent_answers_a_repeated_observation_with_its_command_again() -> None:

@@ -95,7 +95,9 @@ class WorldProcess:
         self.after_settle: list[FaultEvent] = []  # lockstep: crashes and freezes done once the step is settled
         self.joining: set[str] = set(self.uavs)  # UAVs (re)joined whose first command has not come (_await_cmds)
         self.obs_put: dict[str, bytes] = {}  # UAV -> its observation of this step, as put
-        self.cmd_got: dict[str, bytes] = {}  # UAV -> its last command taken, as received: a copy is no news
+        self.cmd_got: dict[str, bytes] = {}  # UAV -> its last command taken, as received: a copy is no news,
+        self.copies_free: dict[str, int] = {}  # as many as were asked for (repeats, and one: a return from a cut)
+        self.repeats_put: dict[str, int] = {}  # UAV -> repeats of this step's observation put to it
         self.obs_repeats = self.cmd_copies = 0  # observations put again, copies of commands dropped
         self.finals: dict[str, FinalMessage] = {}
         n = self.notify
@@ -134,8 +136,10 @@ class WorldProcess:
                 self.interrupted = True
                 self.stop.set()
         for s in self.cmd_sub.drain():
-            if s.payload == self.cmd_got.get(keys.last_segment(s.key)):  # its answer to a repeat (_await_cmds)
-                self.cmd_copies += 1
+            name = keys.last_segment(s.key)
+            if self.copies_free.get(name, 0) > 0 and s.payload == self.cmd_got.get(name):  # a repeat's answer
+                self.copies_free[name] -= 1  # (_await_cmds), or a command put again after a cut; beyond
+                self.cmd_copies += 1  # that, a copy is a duplicate like any other
                 continue
             msg = self.bad.decode("cmd", s, claimed=lambda m: m.command.uav)
             if msg is None or not self.bad.sane("cmd", checks.check_cmd, msg, self.facts, max(step, 0)):
@@ -148,6 +152,7 @@ class WorldProcess:
             else:
                 self.cmds[uid] = msg
                 self.cmd_got[uid] = s.payload
+                self.copies_free[uid] = 1 + self.repeats_put.get(uid, 0)
                 self.joining.discard(uid)
                 seq = msg.report.seq
                 if seq is not None:
@@ -245,7 +250,7 @@ class WorldProcess:
         k = self.side.step
         if self.confirmed is not None:
             self.confirmed.gave(k, obs)
-        self.obs_put = {}
+        self.obs_put, self.repeats_put = {}, {}
         for uid in sorted(obs):
             o = obs[uid]
             waits = self.stepped.get(self.last_step.get(uid, -1), ())
@@ -362,8 +367,10 @@ class WorldProcess:
         while the routes between them still form can reach nobody, although
         this router knew the subscription (seen: the world's first
         observations lost, the run stuck at step 0). The agent answers a
-        repeat with its command again; a copy of a command taken is no news
-        (``cmd_copies`` in the runtime counters, not bad input)."""
+        repeat with its command again; as many copies of a command taken as
+        repeats were put, and one more (an agent back from a cut puts its
+        last command again), are no news (``cmd_copies`` in the runtime
+        counters); any more are duplicates, bad input as before."""
         loop = asyncio.get_running_loop()
         put_at = loop.time()
         repeat = [put_at + REPEAT_AFTER_S, REPEAT_AFTER_S]  # when next, and the interval
@@ -386,6 +393,7 @@ class WorldProcess:
         for uid in uids:
             log.info("no command of step %d from %s %.1f s after its observation: put again", k, uid, waited_s)
             self.bus.put(keys.obs(self.run, uid), self.obs_put[uid])
+            self.repeats_put[uid] = self.repeats_put.get(uid, 0) + 1
             self.obs_repeats += 1
 
     async def _realtime(self) -> None:
