@@ -151,12 +151,11 @@ def test_an_agent_answers_a_repeated_observation_with_its_command_again() -> Non
     assert wire.decode("cmd", out[0]).command.step == 0
 
 
-@pytest.mark.parametrize(("mode", "taken", "skipped"), [("realtime", 2, 2), ("lockstep", 0, 0)])
-def test_a_realtime_agent_behind_steps_on_the_newest_observation(mode: str, taken: int, skipped: int) -> None:
-    """Three observations queued: realtime takes the newest and keeps its
-    positions at the two it skips (its peers' bundles of those steps are
-    placed by netem); lockstep takes them in turn."""
-    async def main() -> tuple[int, int, dict[int, tuple[float, float]], dict[str, int]]:
+@pytest.mark.parametrize("mode", ["realtime", "lockstep"])
+def test_an_agent_steps_on_its_observations_in_turn(mode: str) -> None:
+    """Three observations queued: each mode takes the first (an agent behind
+    in realtime steps on each in turn; see ``Agent._next_obs``)."""
+    async def main() -> tuple[int, dict[str, int]]:
         bus = MemoryBus()
         agent = Agent(scn.load(None), "uav-1", RUN, bus, mode, watch_launcher=False)  # type: ignore[arg-type]
         agent.token = bus.declare_token(keys.alive(RUN, "uav-1"))
@@ -170,8 +169,6 @@ def test_a_realtime_agent_behind_steps_on_the_newest_observation(mode: str, take
         world.undeclare()
         agent.check.close()
         await bus.aclose()
-        return got.step, agent.obs_skipped, agent.poses, dict(agent.bad.counts)
+        return got.step, dict(agent.bad.counts)
 
-    step, n, poses, bad = asyncio.run(main())
-    assert (step, n, bad) == (taken, skipped, {})
-    assert poses == ({0: (0.0, 0.0), 1: (10.0, 0.0)} if mode == "realtime" else {})
+    assert asyncio.run(main()) == (0, {})

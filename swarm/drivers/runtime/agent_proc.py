@@ -181,7 +181,6 @@ class Agent:
         self.obs_taken: bytes | None = None  # the last observation taken, as received (a repeat is the same bytes)
         self.cmd_put: bytes | None = None  # the command of its last step, as put (a repeat is answered with it)
         self.obs_repeats = 0  # repeats of an observation answered
-        self.obs_skipped = 0  # realtime: observations passed over for a newer one queued (_next_obs)
         self._backs = 0  # returns from being cut off seen (presence.backs)
         self.step = -1
         self.last_seq: int | None = None  # the number of its last record
@@ -314,12 +313,11 @@ class Agent:
                     self.radio.send(step, bundle, {self.id: xy}, sent_wall_s if wall else None, size)
 
     def _next_obs(self) -> ObsMessage | None:
-        """The next observation to step on: lockstep, the first sane one
-        queued; realtime, the newest (an agent behind, its process busy or
-        hosting several, steps on the present, not on each tick it missed:
-        those it skips are counted in ``obs_skipped``, and its positions at
-        them are kept, for netem to place its peers' bundles of those steps)."""
-        newest: ObsMessage | None = None
+        """The next observation to step on: the first sane one queued, in
+        realtime too. (Stepping on the newest instead, skipping those an
+        agent behind had missed, left a frozen and thawed agent's map and its
+        peer's unequal to the fold of the records they held, in two of four
+        suite runs, for a cause not found: taken out.)"""
         while (s := self.obs_sub.get_nowait()) is not None:
             if s.payload == self.obs_taken and self.cmd_put is not None:  # the world's repeat: its command again
                 self.bus.put(keys.cmd(self.run, self.id), self.cmd_put)  # (WorldProcess._await_cmds)
@@ -334,13 +332,8 @@ class Agent:
             if not self.bad.sane("obs", checks.check_obs, msg, self.facts, self._now_step()):
                 continue
             self.obs_taken = s.payload
-            if self.mode != "realtime":
-                return msg
-            if newest is not None:
-                self.obs_skipped += 1
-                self._note_position(newest)
-            newest = msg
-        return newest
+            return msg
+        return None
 
     def _note_position(self, obs: ObsMessage) -> None:
         """This UAV's position at ``obs``'s step (netem's range test of the bundles heard of that step)."""
@@ -438,14 +431,11 @@ class Agent:
     async def _hear_last_bundles(self) -> None:
         """At the end of a run, the peers' bundles of the last step still
         reach netem's counters (in process they are decided when sent), or
-        for at most ``LAST_BUNDLES_TIMEOUT_S``. Realtime: the positions of
-        the observations still queued place them (an agent behind did not
-        step on those), and a peer behind may never send that step's."""
+        for at most ``LAST_BUNDLES_TIMEOUT_S`` (realtime: a peer behind may
+        never send that step's)."""
         last = self.stop_step - 1 if self.stop_step is not None else -1
         if last < 0 or self.step < 0:
             return
-        if self.mode == "realtime" and (newest := self._next_obs()) is not None:
-            self._note_position(newest)
 
         def heard() -> bool:
             self._pump()
@@ -570,7 +560,6 @@ class Agent:
             "radio_latency_n": float(len(self.latency)), "busy_s": self.busy_s, "prepared_steps": float(self.prepared_n),
             "max_rss_mib": max_rss_mib(), "bundles_put": float(self.bundles_put),
             "greetings_answered": float(self.greetings_answered), "obs_repeats": float(self.obs_repeats),
-            "obs_skipped": float(self.obs_skipped),
             "bundles_unfiled": float(sum(len(v) for v in self.unfiled.values())),  # heard, never placed by netem
         }
         for name, tally in (("radio_latency", self.latency), ("radio_wait", self.waits)):
