@@ -113,7 +113,7 @@ def test_a_joining_uavs_observation_is_put_again_until_its_command_comes(tmp_pat
         bus.put(keys.cmd(RUN, "uav-1"), cmds["uav-1"])  # the agent's answer to a repeat that crossed its command
         bus.put(keys.cmd(RUN, "uav-1"), cmds["uav-1"])  # and to the one after: one repeat
         world._pump(0)
-        copies = world.cmd_copies
+        copies = world.repeats.cmd_copies
         for _ in range(2):  # more copies than repeats were put, and the one a return from a cut may add
             bus.put(keys.cmd(RUN, "uav-1"), cmds["uav-1"])
         world._pump(0)

@@ -253,9 +253,14 @@ class Agent:
             log.warning("%s: stopping", why)
             self.stop.set()
         if self.presence.backs > self._backs:  # back from being cut off: its last command may have been put
-            self._backs = self.presence.backs  # while its session was down (a freeze between its two puts), and
-            if self.cmd_put is not None:  # the world would never hear of that record (Confirmed); a copy is no news
-                self.bus.put(keys.cmd(self.run, self.id), self.cmd_put)
+            self._backs = self.presence.backs  # while its session was down (a freeze between its two puts)
+            self._put_cmd_again()
+
+    def _put_cmd_again(self) -> None:
+        """Its last command once more: the answer to the world's repeat of an
+        observation, or after a cut (swarm.drivers.runtime.repeats)."""
+        if self.cmd_put is not None:
+            self.bus.put(keys.cmd(self.run, self.id), self.cmd_put)
 
     def _gate_step(self) -> int:
         """This agent's step, for its gates on Zenoh's thread (an int read is
@@ -314,13 +319,10 @@ class Agent:
 
     def _next_obs(self) -> ObsMessage | None:
         """The next observation to step on: the first sane one queued, in
-        realtime too. (Stepping on the newest instead, skipping those an
-        agent behind had missed, left a frozen and thawed agent's map and its
-        peer's unequal to the fold of the records they held, in two of four
-        suite runs, for a cause not found: taken out.)"""
+        realtime too (stepping on the newest was tried: see the README)."""
         while (s := self.obs_sub.get_nowait()) is not None:
             if s.payload == self.obs_taken and self.cmd_put is not None:  # the world's repeat: its command again
-                self.bus.put(keys.cmd(self.run, self.id), self.cmd_put)  # (WorldProcess._await_cmds)
+                self._put_cmd_again()
                 self.obs_repeats += 1
                 continue
             msg = self.bad.decode("obs", s, claimed=lambda m: m.uav)
@@ -334,11 +336,6 @@ class Agent:
             self.obs_taken = s.payload
             return msg
         return None
-
-    def _note_position(self, obs: ObsMessage) -> None:
-        """This UAV's position at ``obs``'s step (netem's range test of the bundles heard of that step)."""
-        self.poses[obs.step] = (obs.pose.x_m, obs.pose.y_m)
-        self.poses.pop(obs.step - POSE_MEMORY, None)
 
     def _ready_to_step(self, obs: ObsMessage) -> bool:
         self._pump()
@@ -520,7 +517,8 @@ class Agent:
     def _step(self, obs: ObsMessage) -> None:
         t0 = time.perf_counter()
         k = obs.step
-        self._note_position(obs)
+        self.poses[k] = (obs.pose.x_m, obs.pose.y_m)
+        self.poses.pop(k - POSE_MEMORY, None)
         self._file()
         inbox = self.radio.deliver(k, self.id, time.time() if self.mode == "realtime" else None)
         # its records are numbered on: the world's number only for the first (after a (re)start)

@@ -54,6 +54,7 @@ from swarm.drivers.runtime.common import (
     wait_for,
 )
 from swarm.drivers.runtime.confirmed import Confirmed
+from swarm.drivers.runtime.repeats import Repeats
 from swarm.outputs.recording import RecordLevel
 from swarm.outputs.run_folder import write_run
 from swarm.protocol import checks, keys, view, wire
@@ -93,12 +94,7 @@ class WorldProcess:
         self.last_step: dict[str, int] = {}  # UAV -> the last step it was in
         self.next_seq: dict[str, int] = {}  # realtime: UAV -> one past the newest record number it reported
         self.after_settle: list[FaultEvent] = []  # lockstep: crashes and freezes done once the step is settled
-        self.joining: set[str] = set(self.uavs)  # UAVs (re)joined whose first command has not come (_await_cmds)
-        self.obs_put: dict[str, bytes] = {}  # UAV -> its observation of this step, as put
-        self.cmd_got: dict[str, bytes] = {}  # UAV -> its last command taken, as received: a copy is no news,
-        self.copies_free: dict[str, int] = {}  # as many as were asked for (repeats, and one: a return from a cut)
-        self.repeats_put: dict[str, int] = {}  # UAV -> repeats of this step's observation put to it
-        self.obs_repeats = self.cmd_copies = 0  # observations put again, copies of commands dropped
+        self.repeats = Repeats(self.uavs)  # lockstep: a joining UAV's observation put again (_await_cmds)
         self.finals: dict[str, FinalMessage] = {}
         n = self.notify
         self.cmd_sub = bus.subscribe(keys.all_of(run_id, "cmd"), 1 << 14, Overflow.DROP_NEWEST, n,
@@ -136,10 +132,7 @@ class WorldProcess:
                 self.interrupted = True
                 self.stop.set()
         for s in self.cmd_sub.drain():
-            name = keys.last_segment(s.key)
-            if self.copies_free.get(name, 0) > 0 and s.payload == self.cmd_got.get(name):  # a repeat's answer
-                self.copies_free[name] -= 1  # (_await_cmds), or a command put again after a cut; beyond
-                self.cmd_copies += 1  # that, a copy is a duplicate like any other
+            if self.repeats.is_copy(keys.last_segment(s.key), s.payload):  # an answer to a repeat (Repeats)
                 continue
             msg = self.bad.decode("cmd", s, claimed=lambda m: m.command.uav)
             if msg is None or not self.bad.sane("cmd", checks.check_cmd, msg, self.facts, max(step, 0)):
@@ -151,9 +144,7 @@ class WorldProcess:
                 self.bad.drop("cmd", "duplicate", f"{uid} step {k}")
             else:
                 self.cmds[uid] = msg
-                self.cmd_got[uid] = s.payload
-                self.copies_free[uid] = 1 + self.repeats_put.get(uid, 0)
-                self.joining.discard(uid)
+                self.repeats.took(uid, s.payload)
                 seq = msg.report.seq
                 if seq is not None:
                     self.next_seq[uid] = max(self.next_seq.get(uid, 0), seq + 1)
@@ -250,12 +241,13 @@ class WorldProcess:
         k = self.side.step
         if self.confirmed is not None:
             self.confirmed.gave(k, obs)
-        self.obs_put, self.repeats_put = {}, {}
+        self.repeats.new_step()
         for uid in sorted(obs):
             o = obs[uid]
             waits = self.stepped.get(self.last_step.get(uid, -1), ())
             msg = ObsMessage(uid, k, o.pose, o.gimbal, o.detections, waits, self._seq_of(uid))
-            self.obs_put[uid] = payload = wire.encode_obs(msg)
+            payload = wire.encode_obs(msg)
+            self.repeats.put(uid, payload)
             self.bus.put(keys.obs(self.run, uid), payload)
         return obs
 
@@ -275,7 +267,7 @@ class WorldProcess:
         for uid in natural_sorted(self._dead_and_back(k)):
             log.info("%s is alive again: back in the world at step %d", uid, k)
             self.side.rejoin(uid)
-            self.joining.add(uid)
+            self.repeats.joined(uid)
         for e in self.side.begin():
             log.info("fault at step %d: %s %s", k, e.event, e.uav)
             if e.event == "restart":
@@ -319,7 +311,7 @@ class WorldProcess:
             await wait_for(self.notify, back, STARTUP_TIMEOUT_S,
                            lambda: f"{uid} to restart (started by hand? start its agent again)")
             await self._await_listening([uid])
-        self.joining.add(uid)
+        self.repeats.joined(uid)
 
     async def _lockstep(self) -> None:
         """The lockstep steps, pipelined: once step k's commands are in and
@@ -363,14 +355,8 @@ class WorldProcess:
         """Until every UAV observed at step ``k`` has sent its command or is
         dead. A joining UAV's observation (its first since it came alive) is
         put again if its command has not come within ``REPEAT_AFTER_S``, then
-        after twice as long each time: through linked routers, a put made
-        while the routes between them still form can reach nobody, although
-        this router knew the subscription (seen: the world's first
-        observations lost, the run stuck at step 0). The agent answers a
-        repeat with its command again; as many copies of a command taken as
-        repeats were put, and one more (an agent back from a cut puts its
-        last command again), are no news (``cmd_copies`` in the runtime
-        counters); any more are duplicates, bad input as before."""
+        after twice as long each time (:mod:`swarm.drivers.runtime.repeats`:
+        why, and the copies of commands that answer them)."""
         loop = asyncio.get_running_loop()
         put_at = loop.time()
         repeat = [put_at + REPEAT_AFTER_S, REPEAT_AFTER_S]  # when next, and the interval
@@ -380,21 +366,17 @@ class WorldProcess:
             if self.stop.is_set() or all(u in self.cmds or u in self.members.dead for u in obs):
                 return True
             if loop.time() >= repeat[0]:
-                self._repeat_obs(k, [u for u in sorted(obs) if u in self.joining and u not in self.cmds
-                                     and u not in self.members.dead], loop.time() - put_at)
+                lacking = [u for u in sorted(obs) if u not in self.cmds and u not in self.members.dead]
+                for uid, payload in self.repeats.due(lacking):
+                    log.info("no command of step %d from %s %.1f s after its observation: put again", k, uid,
+                             loop.time() - put_at)
+                    self.bus.put(keys.obs(self.run, uid), payload)
                 repeat[1] = min(2 * repeat[1], REPEAT_MAX_S)
                 repeat[0] = loop.time() + repeat[1]
             return False
 
         what = lambda: f"the commands of step {k} from {sorted(set(obs) - set(self.cmds))}"  # noqa: E731
         await wait_for(self.notify, ready, STEP_TIMEOUT_S, what, REPEAT_POLL_S)
-
-    def _repeat_obs(self, k: int, uids: list[str], waited_s: float) -> None:
-        for uid in uids:
-            log.info("no command of step %d from %s %.1f s after its observation: put again", k, uid, waited_s)
-            self.bus.put(keys.obs(self.run, uid), self.obs_put[uid])
-            self.repeats_put[uid] = self.repeats_put.get(uid, 0) + 1
-            self.obs_repeats += 1
 
     async def _realtime(self) -> None:
         """The realtime ticks, pipelined as in lockstep: a tick's oracle fold
@@ -521,9 +503,9 @@ class WorldProcess:
             "agent_prepared_steps": {u: f.stats.get("prepared_steps") for u, f in sorted(self.finals.items())},
             "radio_bundles_put": int(sum(f.stats.get("bundles_put", 0.0) for f in self.finals.values())),
             "radio_greetings_answered": int(sum(f.stats.get("greetings_answered", 0.0) for f in self.finals.values())),
-            "obs_repeats": self.obs_repeats,
+            "obs_repeats": self.repeats.obs_repeats,
             "radio_unfiled": int(sum(f.stats.get("bundles_unfiled", 0.0) for f in self.finals.values())),
-            "cmd_copies": self.cmd_copies,
+            "cmd_copies": self.repeats.cmd_copies,
         }
         if self.recording is not None:
             self.recording.close(summary["comm"])
