@@ -367,7 +367,7 @@ class Replay:
         return RadioBundle(self.id, step, pose, mode, tuple(records), digest)
 
     def poses(self) -> dict[str, tuple[int, Pose]]:
-        return dict(sorted(self._poses.items()))
+        return dict(self._poses)  # (kept in id order: _note_pose)
 
     # -- beyond the contract ----------------------------------------------
     def fold_to(self, step: int) -> list[str]:
@@ -512,7 +512,10 @@ class Replay:
 
     def _note_pose(self, uav: str, step: int, pose: Pose) -> None:
         known = self._poses.get(uav)
-        if known is None or step >= known[0]:
+        if known is None:  # a UAV new here (rare): the poses kept in id order, not sorted at each look
+            self._poses[uav] = (step, pose)
+            self._poses = dict(sorted(self._poses.items()))
+        elif step >= known[0]:
             self._poses[uav] = (step, pose)
 
     # -- checkpoints --------------------------------------------------------
