@@ -149,26 +149,3 @@ def test_an_agent_answers_a_repeated_observation_with_its_command_again() -> Non
     out, repeats, bad = asyncio.run(main())
     assert len(out) == 2 and out[0] == out[1] and repeats == 1 and bad == {}
     assert wire.decode("cmd", out[0]).command.step == 0
-
-
-@pytest.mark.parametrize("mode", ["realtime", "lockstep"])
-def test_an_agent_steps_on_its_observations_in_turn(mode: str) -> None:
-    """Three observations queued: each mode takes the first (an agent behind
-    in realtime steps on each in turn; see ``Agent._next_obs``)."""
-    async def main() -> tuple[int, dict[str, int]]:
-        bus = MemoryBus()
-        agent = Agent(scn.load(None), "uav-1", RUN, bus, mode, watch_launcher=False)  # type: ignore[arg-type]
-        agent.token = bus.declare_token(keys.alive(RUN, "uav-1"))
-        world = bus.declare_token(keys.alive(RUN, "world"))
-        bus.subscribe(keys.all_of(RUN, "cmd"), 16, Overflow.DROP_NEWEST)
-        for k in range(3):
-            obs = ObsMessage("uav-1", k, Pose(10.0 * k, 0.0, 150.0, 0.0), Gimbal(0.0, 0.3), np.zeros((0, 2)), ())
-            bus.put(keys.obs(RUN, "uav-1"), wire.encode_obs(obs))
-        got = await asyncio.wait_for(agent._await_obs(), 5)
-        assert got is not None
-        world.undeclare()
-        agent.check.close()
-        await bus.aclose()
-        return got.step, dict(agent.bad.counts)
-
-    assert asyncio.run(main()) == (0, {})

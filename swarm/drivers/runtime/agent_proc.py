@@ -181,6 +181,7 @@ class Agent:
         self.obs_taken: bytes | None = None  # the last observation taken, as received (a repeat is the same bytes)
         self.cmd_put: bytes | None = None  # the command of its last step, as put (a repeat is answered with it)
         self.obs_repeats = 0  # repeats of an observation answered
+        self.obs_skipped = 0  # realtime: observations passed over for a newer one queued (_next_obs)
         self._backs = 0  # returns from being cut off seen (presence.backs)
         self.step = -1
         self.last_seq: int | None = None  # the number of its last record
@@ -317,9 +318,23 @@ class Agent:
                 if xy is not None:  # (else not for this UAV: it was not in the world at that step; it joined, or froze)
                     self.radio.send(step, bundle, {self.id: xy}, sent_wall_s if wall else None, size)
 
+    def _take_obs(self) -> ObsMessage | None:
+        """The observation to step on now, if any: none while cut off. What
+        it puts then is lost, and a record whose command the world never
+        hears of is one the world cannot check (the command put as a thaw
+        ends the step it froze in is lost too: it is put again once back,
+        before any later one, since the world takes a UAV's commands in
+        their steps' order)."""
+        return None if self.presence.cut_off else self._next_obs()
+
     def _next_obs(self) -> ObsMessage | None:
-        """The next observation to step on: the first sane one queued, in
-        realtime too (stepping on the newest was tried: see the README)."""
+        """The next observation to step on: lockstep, the first sane one
+        queued; realtime, the newest (an agent behind, its process busy or
+        hosting several, steps on the present, not on each tick it missed:
+        those it skips are counted in ``obs_skipped``, make no record and no
+        command, and its positions at them are kept, for netem to place its
+        peers' bundles of those steps)."""
+        newest: ObsMessage | None = None
         while (s := self.obs_sub.get_nowait()) is not None:
             if s.payload == self.obs_taken and self.cmd_put is not None:  # the world's repeat: its command again
                 self._put_cmd_again()
@@ -334,8 +349,18 @@ class Agent:
             if not self.bad.sane("obs", checks.check_obs, msg, self.facts, self._now_step()):
                 continue
             self.obs_taken = s.payload
-            return msg
-        return None
+            if self.mode != "realtime":
+                return msg
+            if newest is not None:
+                self.obs_skipped += 1
+                self._note_position(newest)
+            newest = msg
+        return newest
+
+    def _note_position(self, obs: ObsMessage) -> None:
+        """This UAV's position at ``obs``'s step (netem's range test of the bundles heard of that step)."""
+        self.poses[obs.step] = (obs.pose.x_m, obs.pose.y_m)
+        self.poses.pop(obs.step - POSE_MEMORY, None)
 
     def _ready_to_step(self, obs: ObsMessage) -> bool:
         self._pump()
@@ -429,10 +454,13 @@ class Agent:
         """At the end of a run, the peers' bundles of the last step still
         reach netem's counters (in process they are decided when sent), or
         for at most ``LAST_BUNDLES_TIMEOUT_S`` (realtime: a peer behind may
-        never send that step's)."""
+        never send that step's; the positions of the observations still
+        queued, which an agent behind did not step on, place them)."""
         last = self.stop_step - 1 if self.stop_step is not None else -1
         if last < 0 or self.step < 0:
             return
+        if self.mode == "realtime" and (newest := self._next_obs()) is not None:  # queued, never stepped on:
+            self._note_position(newest)  # its position still places the peers' bundles of its step
 
         def heard() -> bool:
             self._pump()
@@ -460,7 +488,7 @@ class Agent:
                 if not self._world_listening():  # its command would reach nobody yet: the observation waits,
                     asyncio.get_running_loop().call_later(LISTEN_POLL_S, self.notify.set)  # looked at again soon
                     return self.stop.is_set()
-            box[0] = box[0] or self._next_obs()
+            box[0] = box[0] or self._take_obs()
             if box[0] is None:
                 self._prepare()
             return box[0] is not None or self.stop.is_set()
@@ -517,8 +545,7 @@ class Agent:
     def _step(self, obs: ObsMessage) -> None:
         t0 = time.perf_counter()
         k = obs.step
-        self.poses[k] = (obs.pose.x_m, obs.pose.y_m)
-        self.poses.pop(k - POSE_MEMORY, None)
+        self._note_position(obs)
         self._file()
         inbox = self.radio.deliver(k, self.id, time.time() if self.mode == "realtime" else None)
         # its records are numbered on: the world's number only for the first (after a (re)start)
@@ -558,6 +585,7 @@ class Agent:
             "radio_latency_n": float(len(self.latency)), "busy_s": self.busy_s, "prepared_steps": float(self.prepared_n),
             "max_rss_mib": max_rss_mib(), "bundles_put": float(self.bundles_put),
             "greetings_answered": float(self.greetings_answered), "obs_repeats": float(self.obs_repeats),
+            "obs_skipped": float(self.obs_skipped),
             "bundles_unfiled": float(sum(len(v) for v in self.unfiled.values())),  # heard, never placed by netem
         }
         for name, tally in (("radio_latency", self.latency), ("radio_wait", self.waits)):

@@ -47,6 +47,11 @@ class Presence:
         """Cut off, or back and not yet stepped: the run has gone on without it."""
         return self.rejoining or self.cut_since is not None
 
+    @property
+    def cut_off(self) -> bool:
+        """Its session dropped, and not back yet: what it puts now is lost."""
+        return self.cut_since is not None
+
     def stepped(self) -> None:
         self.rejoining = False
 

@@ -1,0 +1,88 @@
+"""An agent behind the world (swarm/drivers/runtime/agent_proc.py): in
+realtime it steps on the newest observation queued, keeping its positions at
+those it skips; cut off, it steps on none until it is back, and then puts the
+command it may have lost before any later one."""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+import pytest
+
+from swarm.bus.base import Overflow
+from swarm.bus.memory import MemoryBus
+from swarm.config import loader as scn
+from swarm.drivers.runtime.agent_proc import Agent
+from swarm.protocol import keys, wire
+from swarm.protocol.messages import Gimbal, ObsMessage, Pose
+
+RUN = "behind"
+
+
+def _obs(k: int) -> ObsMessage:
+    return ObsMessage("uav-1", k, Pose(10.0 * k, 0.0, 150.0, 0.0), Gimbal(0.0, 0.3), np.zeros((0, 2)), ())
+
+
+@pytest.mark.parametrize(("mode", "taken", "skipped"), [("realtime", 2, 2), ("lockstep", 0, 0)])
+def test_a_realtime_agent_behind_steps_on_the_newest_observation(mode: str, taken: int, skipped: int) -> None:
+    """Three observations queued: realtime takes the newest and keeps its
+    positions at the two it skips (netem places its peers' bundles of those
+    steps by them); lockstep takes them in turn."""
+    async def main() -> tuple[int, int, dict[int, tuple[float, float]], dict[str, int]]:
+        bus = MemoryBus()
+        agent = Agent(scn.load(None), "uav-1", RUN, bus, mode, watch_launcher=False)  # type: ignore[arg-type]
+        agent.token = bus.declare_token(keys.alive(RUN, "uav-1"))
+        world = bus.declare_token(keys.alive(RUN, "world"))
+        bus.subscribe(keys.all_of(RUN, "cmd"), 16, Overflow.DROP_NEWEST)
+        for k in range(3):
+            bus.put(keys.obs(RUN, "uav-1"), wire.encode_obs(_obs(k)))
+        got = await asyncio.wait_for(agent._await_obs(), 5)
+        assert got is not None
+        world.undeclare()
+        agent.check.close()
+        await bus.aclose()
+        return got.step, agent.obs_skipped, agent.poses, dict(agent.bad.counts)
+
+    step, n, poses, bad = asyncio.run(main())
+    assert (step, n, bad) == (taken, skipped, {})
+    assert poses == ({0: (0.0, 0.0), 1: (10.0, 0.0)} if mode == "realtime" else {})
+
+
+def test_an_agent_cut_off_steps_on_nothing_until_it_is_back() -> None:
+    """Thawed after its session was dropped, an agent finds the observations
+    the world put before it declared it dead. Stepping on one while still cut
+    off would put a command that is lost, and the world takes a UAV's
+    commands in step order, so the lost one of the step it froze in could
+    never follow: the world would not know records the swarm holds (seen:
+    the frozen-agent test's held check false, when a realtime agent stepped
+    on the newest of 31 observations queued at the thaw). Back, it first puts
+    its last command again, then steps."""
+    async def main() -> None:
+        bus = MemoryBus()
+        agent = Agent(scn.load(None), "uav-1", RUN, bus, "realtime", watch_launcher=False)
+        agent.token = bus.declare_token(keys.alive(RUN, "uav-1"))
+        world = bus.declare_token(keys.alive(RUN, "world"))
+        cmds = bus.subscribe(keys.all_of(RUN, "cmd"), 16, Overflow.DROP_NEWEST)
+        agent._pump()
+        agent._step(_obs(0))
+        agent.token.undeclare()  # the router dropped its session: every token goes, its own too
+        world.undeclare()
+        for k in (1, 2):
+            bus.put(keys.obs(RUN, "uav-1"), wire.encode_obs(_obs(k)))
+        agent._pump()
+        assert agent.presence.cut_off and agent._take_obs() is None and len(agent.obs_sub) == 2
+        agent.token = bus.declare_token(keys.alive(RUN, "uav-1"))  # Zenoh reconnected it
+        world = bus.declare_token(keys.alive(RUN, "world"))
+        agent._pump()
+        assert not agent.presence.cut_off
+        got = agent._take_obs()
+        assert got is not None and (got.step, agent.obs_skipped) == (2, 1)
+        agent._step(got)
+        steps = [wire.decode("cmd", s.payload).command.step for s in cmds.drain()]
+        assert steps == [0, 0, 2]  # step 0's command, again once back, then the new step's
+        world.undeclare()
+        agent.check.close()
+        await bus.aclose()
+
+    asyncio.run(main())
