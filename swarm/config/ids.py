@@ -7,12 +7,14 @@ accumulation) keeps plain string order, so that every bit stays the same.
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Iterable
 
 _DIGITS = re.compile(r"(\d+)")
 
 
+@functools.lru_cache(maxsize=4096)  # a run's ids, sorted again every step (the world's snapshots of 64 UAVs)
 def natural_key(s: str) -> tuple[tuple[str | int, ...], str]:
     """A sort key that orders the digit runs of ``s`` by value.
 
