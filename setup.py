@@ -1,5 +1,5 @@
 """The optional C parts: the map's kernels (swarm/core/_kernels.c) and the
-radio decoder's digest pass (swarm/protocol/_wirec.c); everything else is in
+radio decoder's passes (swarm/protocol/_wirec.c); everything else is in
 pyproject.toml.
 
 ``optional=True``: without a C compiler the install goes on and the numpy or

@@ -35,6 +35,9 @@ noisy. Keys (later work adds its own):
 - ``netem_on_vs_off_wall_ratio``: the default mission in process with the
   ``lossy`` profile over the same with ``ideal`` links, with ``broadcast``
   (whose work does not grow with loss, so the ratio is netem's own cost);
+- ``radio_decode_us`` / ``radio_decode_python_us`` and their ratio: one
+  64-UAV bundle decoded, the compiled pass and the Python path
+  (:mod:`swarm.bench.decode`);
 - ``replay_late_record_ms``: the ``replay`` strategy folding in a record 60
   steps late (the step that takes it, rollback and replay included) on the
   chapter's grid, each UAV with its own model as in its own process; the
@@ -66,6 +69,8 @@ from typing import Any, Callable
 import numpy as np
 
 from swarm.bench import transcription
+from swarm.bench.decode import REPEATS as REPEATS_DECODE
+from swarm.bench.decode import decode_figures
 from swarm.bench.scale import scale_figures
 from swarm.bench.scale_zenoh import zenoh_scale_figures
 from swarm.bench.search import search_quality
@@ -289,6 +294,7 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
     out.update(bench_zenoh(sc, out["mission_wall_s"]))
     out.update(bench_netem(sc, quick))
     out.update(bench_fusion(sc))
+    out.update(decode_figures(2 if quick else REPEATS_DECODE))
     out.update(sweep_throughput(quick))
     out.update(search_quality())
     out.update(scale_figures(steps=10 if quick else 100))

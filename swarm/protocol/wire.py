@@ -45,7 +45,7 @@ from swarm.protocol.records import (
     sender_record,
 )
 
-try:  # the digest's per-entry checks in one compiled pass (optional, like swarm.core.kernels)
+try:  # a radio bundle read in one compiled pass (optional, like swarm.core.kernels)
     from swarm.protocol import _wirec as _wirec
 except ImportError:  # built without a C compiler: the Python checks alone, the same values
     _wirec = None  # type: ignore[assignment]
@@ -260,6 +260,15 @@ def _drecord(x: Any) -> ObsRecord:
     raw, width = items[3], 4 if len(items) == 4 else 8
     if not isinstance(raw, bytes) or len(raw) % (2 * width) or not 6 * width <= len(raw) <= 8 * MAX_ITEMS:
         raise WireError("schema", "record numbers: expected 6 + 2 n numbers")
+    head, detections = _record_numbers(raw, width)
+    return ObsRecord(
+        _str(items[0], "origin"), _int(items[1], "seq"), _int(items[2], "step"),
+        Pose(*head[:4]), Gimbal(*head[4:]), detections,
+    )
+
+
+def _record_numbers(raw: bytes, width: int) -> tuple[tuple[float, ...], np.ndarray]:
+    """A record's numbers block (its size checked): the pose and gimbal, and the detections; finite."""
     head = _RECORD_HEADS[width].unpack_from(raw)  # floats, as numpy's cast gives them
     if not all(map(math.isfinite, head)):
         raise WireError("nonfinite", "record")
@@ -269,10 +278,7 @@ def _drecord(x: Any) -> ObsRecord:
         if not np.all(np.isfinite(detections)):
             raise WireError("nonfinite", "record")
         detections = detections.reshape(-1, 2)
-    return ObsRecord(
-        _str(items[0], "origin"), _int(items[1], "seq"), _int(items[2], "step"),
-        Pose(*head[:4]), Gimbal(*head[4:]), detections,
-    )
+    return head, detections
 
 
 def _dmode(x: Any) -> UavMode:
@@ -434,6 +440,31 @@ def _dradio(m: dict[str, Any]) -> tuple[RadioBundle, float]:
     return bundle, _num(m.get("w", 0.0), "sent time")
 
 
+def _dradio_compiled(payload: bytes) -> tuple[RadioBundle, float] | None:
+    """:func:`decode` of a radio bundle of the usual kind, its map read in
+    one compiled pass (``_wirec.radio_fields``, which checks what
+    :func:`_dradio`'s schema asks of it, the finiteness of its numbers
+    aside, and refuses anything else: None, and the Python path decodes
+    it). The values and errors are :func:`_dradio`'s, checked in its order
+    (the records, then the pose, then the send time): at 64 UAVs every
+    agent decodes 63 bundles a step, and this is a third of the time."""
+    got = _wirec.radio_fields(payload, _last_origins[0], len(MODES), VERSION, MAX_ITEMS)
+    if got is None:
+        return None
+    sender, step, mode, raws, columns, pose_block, sent_s = got
+    records = tuple(
+        ObsRecord(origin, seq, k, Pose(*head[:4]), Gimbal(*head[4:]), detections)
+        for origin, seq, k, raw, width in raws
+        for head, detections in (_record_numbers(raw, width),)
+    )
+    digest = Digest()
+    if columns is not None:
+        _last_origins[0] = columns[0]
+        digest = Digest.checked(columns[0], np.frombuffer(columns[1], dtype=np.int64), columns[2])
+    pose = _bundle_pose({} if pose_block is None else {"p": pose_block}, sender, step, records)
+    return RadioBundle(sender, step, pose, MODES[mode], records, digest), _num(sent_s, "sent time")
+
+
 def _dradio_or_hello(m: dict[str, Any]) -> tuple[RadioBundle, float] | Hello:
     return Hello(_str(m["u"], "uav")) if m["k"] == "hello" else _dradio(m)
 
@@ -535,6 +566,10 @@ def decode(kind: Kind, payload: bytes) -> Message:
     """Decode one message of ``kind``; raise WireError for anything else.
     A radio message decodes to its bundle and its wall-clock send time (0.0
     in lockstep)."""
+    if kind == "radio" and _wirec is not None and len(payload) <= MAX_BYTES:
+        fast = _dradio_compiled(payload)
+        if fast is not None:
+            return fast
     m = unpack(payload, MAX_FINAL_BYTES if kind == "final" else MAX_BYTES, KINDS_ON_KEY.get(kind, (kind,)))
     return schema_checked(DECODERS[kind], m)
 
