@@ -57,7 +57,8 @@ def test_an_agent_cut_off_steps_on_nothing_until_it_is_back() -> None:
     never follow: the world would not know records the swarm holds (seen:
     the frozen-agent test's held check false, when a realtime agent stepped
     on the newest of 31 observations queued at the thaw). Back, it first puts
-    its last command again, then steps."""
+    its last command again (a freeze between its bundle's put and its
+    command's, realtime's order, lost that one), once, then steps."""
     async def main() -> None:
         bus = MemoryBus()
         agent = Agent(scn.load(None), "uav-1", RUN, bus, "realtime", watch_launcher=False)
@@ -75,7 +76,8 @@ def test_an_agent_cut_off_steps_on_nothing_until_it_is_back() -> None:
         agent.token = bus.declare_token(keys.alive(RUN, "uav-1"))  # Zenoh reconnected it
         world = bus.declare_token(keys.alive(RUN, "world"))
         agent._pump()
-        assert not agent.presence.cut_off
+        agent._pump()  # (it puts its last command once a return)
+        assert not agent.presence.cut_off and agent.presence.rejoining
         got = agent._take_obs()
         assert got is not None and (got.step, agent.obs_skipped) == (2, 1)
         agent._step(got)
