@@ -88,3 +88,42 @@ def test_an_agent_cut_off_steps_on_nothing_until_it_is_back() -> None:
         await bus.aclose()
 
     asyncio.run(main())
+
+
+def test_at_the_end_an_agent_behind_places_the_bundles_of_steps_it_did_not_step_on(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Realtime, at the stop: the peer's bundle of the last step is heard
+    before this agent's observations of the steps since its own last (late,
+    behind the stop). It waits for them, and netem places the bundle by its
+    position at that step (seen: 399 bundles never placed in a run of 64
+    hosted agents, when the wait ended as soon as every last bundle was heard)."""
+    from helpers_runtime import radio_bundle
+
+    from swarm.drivers.runtime import agent_proc
+
+    monkeypatch.setattr(agent_proc, "LAST_BUNDLES_TIMEOUT_S", 60.0)  # (the wait's bound: not what is tested)
+
+    async def main() -> None:
+        bus = MemoryBus()
+        agent = Agent(scn.load(None), "uav-1", RUN, bus, "realtime", watch_launcher=False)
+        agent.token = bus.declare_token(keys.alive(RUN, "uav-1"))
+        world = bus.declare_token(keys.alive(RUN, "world"))
+        bus.subscribe(keys.all_of(RUN, "cmd"), 16, Overflow.DROP_NEWEST)
+        agent._pump()
+        agent._step(_obs(0))
+        agent.stop_step = 3  # the world stopped after step 2
+        bus.put(keys.radio(RUN, "uav-2"), wire.encode_radio(radio_bundle("uav-2", 2), 1.0))
+        waiting = asyncio.create_task(agent._hear_last_bundles())
+        await asyncio.sleep(0.2)
+        assert not waiting.done() and list(agent.unfiled) == [2]  # no position of step 2 yet
+        for k in (1, 2):
+            bus.put(keys.obs(RUN, "uav-1"), wire.encode_obs(_obs(k)))
+        await asyncio.wait_for(waiting, 30)
+        assert agent.unfiled == {} and agent.obs_skipped == 1 and agent.poses[2] == (20.0, 0.0)
+        assert [t.counts()["sent"] for t in agent.radio.counters.links.values()] == [1]
+        assert agent.bad.counts == {}
+        world.undeclare()
+        agent.check.close()
+        await bus.aclose()
+
+    asyncio.run(main())

@@ -454,18 +454,21 @@ class Agent:
         """At the end of a run, the peers' bundles of the last step still
         reach netem's counters (in process they are decided when sent), or
         for at most ``LAST_BUNDLES_TIMEOUT_S`` (realtime: a peer behind may
-        never send that step's; the positions of the observations still
-        queued, which an agent behind did not step on, place them)."""
+        never send that step's), and every bundle heard is placed (realtime:
+        by the positions of the observations queued or still arriving, which
+        an agent behind did not step on; seen: 399 bundles never placed in a
+        run of 64 hosted agents, their observations late behind the stop)."""
         last = self.stop_step - 1 if self.stop_step is not None else -1
         if last < 0 or self.step < 0:
             return
-        if self.mode == "realtime" and (newest := self._next_obs()) is not None:  # queued, never stepped on:
-            self._note_position(newest)  # its position still places the peers' bundles of its step
 
         def heard() -> bool:
+            if self.mode == "realtime" and (newest := self._next_obs()) is not None:  # queued or still arriving,
+                self._note_position(newest)  # never stepped on: their positions place the bundles of their steps
             self._pump()
             peers = [u.id for u in self.sc.uavs if u.id != self.id]
-            return all(self.held.get(p, -1) >= last or p in self.members.dead for p in peers)
+            placed = self.mode != "realtime" or not self.unfiled
+            return placed and all(self.held.get(p, -1) >= last or p in self.members.dead for p in peers)
 
         try:
             await wait_for(self.notify, heard, LAST_BUNDLES_TIMEOUT_S, lambda: f"the bundles of step {last}")
