@@ -1,7 +1,8 @@
-"""An agent behind the world (swarm/drivers/runtime/agent_proc.py): in
-realtime it steps on the newest observation queued, keeping its positions at
-those it skips; cut off, it steps on none until it is back, and then puts the
-command it may have lost before any later one."""
+"""An agent behind the world (swarm/drivers/runtime/agent_proc.py): it
+steps on its observations in turn, in realtime too; cut off, it steps on none
+until it is back, and then puts the command it may have lost before any later
+one; at a realtime run's end the positions of the observations it did not
+step on place its peers' bundles of those steps."""
 
 from __future__ import annotations
 
@@ -24,12 +25,11 @@ def _obs(k: int) -> ObsMessage:
     return ObsMessage("uav-1", k, Pose(10.0 * k, 0.0, 150.0, 0.0), Gimbal(0.0, 0.3), np.zeros((0, 2)), ())
 
 
-@pytest.mark.parametrize(("mode", "taken", "skipped"), [("realtime", 2, 2), ("lockstep", 0, 0)])
-def test_a_realtime_agent_behind_steps_on_the_newest_observation(mode: str, taken: int, skipped: int) -> None:
-    """Three observations queued: realtime takes the newest and keeps its
-    positions at the two it skips (netem places its peers' bundles of those
-    steps by them); lockstep takes them in turn."""
-    async def main() -> tuple[int, int, dict[int, tuple[float, float]], dict[str, int]]:
+@pytest.mark.parametrize("mode", ["realtime", "lockstep"])
+def test_an_agent_steps_on_its_observations_in_turn(mode: str) -> None:
+    """Three observations queued: each mode takes the first (stepping on the
+    newest in realtime was tried twice: see the README)."""
+    async def main() -> tuple[int, dict[str, int]]:
         bus = MemoryBus()
         agent = Agent(scn.load(None), "uav-1", RUN, bus, mode, watch_launcher=False)  # type: ignore[arg-type]
         agent.token = bus.declare_token(keys.alive(RUN, "uav-1"))
@@ -42,11 +42,9 @@ def test_a_realtime_agent_behind_steps_on_the_newest_observation(mode: str, take
         world.undeclare()
         agent.check.close()
         await bus.aclose()
-        return got.step, agent.obs_skipped, agent.poses, dict(agent.bad.counts)
+        return got.step, dict(agent.bad.counts)
 
-    step, n, poses, bad = asyncio.run(main())
-    assert (step, n, bad) == (taken, skipped, {})
-    assert poses == ({0: (0.0, 0.0), 1: (10.0, 0.0)} if mode == "realtime" else {})
+    assert asyncio.run(main()) == (0, {})
 
 
 def test_an_agent_cut_off_steps_on_nothing_until_it_is_back() -> None:
@@ -56,7 +54,8 @@ def test_an_agent_cut_off_steps_on_nothing_until_it_is_back() -> None:
     commands in step order, so the lost one of the step it froze in could
     never follow: the world would not know records the swarm holds (seen:
     the frozen-agent test's held check false, when a realtime agent stepped
-    on the newest of 31 observations queued at the thaw). Back, it first puts
+    on the newest of 31 observations queued at the thaw, which is why that
+    was taken out again). Back, it first puts
     its last command again (a freeze between its bundle's put and its
     command's, realtime's order, lost that one), once, then steps."""
     async def main() -> None:
@@ -79,10 +78,10 @@ def test_an_agent_cut_off_steps_on_nothing_until_it_is_back() -> None:
         agent._pump()  # (it puts its last command once a return)
         assert not agent.presence.cut_off and agent.presence.rejoining
         got = agent._take_obs()
-        assert got is not None and (got.step, agent.obs_skipped) == (2, 1)
+        assert got is not None and got.step == 1
         agent._step(got)
         steps = [wire.decode("cmd", s.payload).command.step for s in cmds.drain()]
-        assert steps == [0, 0, 2]  # step 0's command, again once back, then the new step's
+        assert steps == [0, 0, 1]  # step 0's command, again once back, then the new step's
         world.undeclare()
         agent.check.close()
         await bus.aclose()
@@ -119,7 +118,7 @@ def test_at_the_end_an_agent_behind_places_the_bundles_of_steps_it_did_not_step_
         for k in (1, 2):
             bus.put(keys.obs(RUN, "uav-1"), wire.encode_obs(_obs(k)))
         await asyncio.wait_for(waiting, 30)
-        assert agent.unfiled == {} and agent.obs_skipped == 1 and agent.poses[2] == (20.0, 0.0)
+        assert agent.unfiled == {} and agent.poses[1] == (10.0, 0.0) and agent.poses[2] == (20.0, 0.0)
         assert [t.counts()["sent"] for t in agent.radio.counters.links.values()] == [1]
         assert agent.bad.counts == {}
         world.undeclare()

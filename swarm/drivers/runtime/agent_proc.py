@@ -181,7 +181,6 @@ class Agent:
         self.obs_taken: bytes | None = None  # the last observation taken, as received (a repeat is the same bytes)
         self.cmd_put: bytes | None = None  # the command of its last step, as put (a repeat is answered with it)
         self.obs_repeats = 0  # repeats of an observation answered
-        self.obs_skipped = 0  # realtime: observations passed over for a newer one queued (_next_obs)
         self._backs = 0  # returns from being cut off seen (presence.backs)
         self.step = -1
         self.last_seq: int | None = None  # the number of its last record
@@ -328,13 +327,8 @@ class Agent:
         return None if self.presence.cut_off else self._next_obs()
 
     def _next_obs(self) -> ObsMessage | None:
-        """The next observation to step on: lockstep, the first sane one
-        queued; realtime, the newest (an agent behind, its process busy or
-        hosting several, steps on the present, not on each tick it missed:
-        those it skips are counted in ``obs_skipped``, make no record and no
-        command, and its positions at them are kept, for netem to place its
-        peers' bundles of those steps)."""
-        newest: ObsMessage | None = None
+        """The next observation to step on: the first sane one queued, in
+        realtime too (stepping on the newest was tried twice: see the README)."""
         while (s := self.obs_sub.get_nowait()) is not None:
             if s.payload == self.obs_taken and self.cmd_put is not None:  # the world's repeat: its command again
                 self._put_cmd_again()
@@ -349,13 +343,8 @@ class Agent:
             if not self.bad.sane("obs", checks.check_obs, msg, self.facts, self._now_step()):
                 continue
             self.obs_taken = s.payload
-            if self.mode != "realtime":
-                return msg
-            if newest is not None:
-                self.obs_skipped += 1
-                self._note_position(newest)
-            newest = msg
-        return newest
+            return msg
+        return None
 
     def _note_position(self, obs: ObsMessage) -> None:
         """This UAV's position at ``obs``'s step (netem's range test of the bundles heard of that step)."""
@@ -463,8 +452,8 @@ class Agent:
             return
 
         def heard() -> bool:
-            if self.mode == "realtime" and (newest := self._next_obs()) is not None:  # queued or still arriving,
-                self._note_position(newest)  # never stepped on: their positions place the bundles of their steps
+            while self.mode == "realtime" and (obs := self._next_obs()) is not None:  # queued or still arriving,
+                self._note_position(obs)  # never stepped on: their positions place the bundles of their steps
             self._pump()
             peers = [u.id for u in self.sc.uavs if u.id != self.id]
             placed = self.mode != "realtime" or not self.unfiled
@@ -588,7 +577,6 @@ class Agent:
             "radio_latency_n": float(len(self.latency)), "busy_s": self.busy_s, "prepared_steps": float(self.prepared_n),
             "max_rss_mib": max_rss_mib(), "bundles_put": float(self.bundles_put),
             "greetings_answered": float(self.greetings_answered), "obs_repeats": float(self.obs_repeats),
-            "obs_skipped": float(self.obs_skipped),
             "bundles_unfiled": float(sum(len(v) for v in self.unfiled.values())),  # heard, never placed by netem
         }
         for name, tally in (("radio_latency", self.latency), ("radio_wait", self.waits)):

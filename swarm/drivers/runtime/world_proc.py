@@ -504,7 +504,6 @@ class WorldProcess:
             "radio_bundles_put": int(sum(f.stats.get("bundles_put", 0.0) for f in self.finals.values())),
             "radio_greetings_answered": int(sum(f.stats.get("greetings_answered", 0.0) for f in self.finals.values())),
             "obs_repeats": self.repeats.obs_repeats,
-            "obs_skipped": int(sum(f.stats.get("obs_skipped", 0.0) for f in self.finals.values())),
             "radio_unfiled": int(sum(f.stats.get("bundles_unfiled", 0.0) for f in self.finals.values())),
             "cmd_copies": self.repeats.cmd_copies,
         }
