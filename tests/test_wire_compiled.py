@@ -100,13 +100,18 @@ def _crafted() -> list[bytes]:
 CRAFTED = _crafted()
 
 
-def test_the_compiled_pass_reads_a_swarms_bundles_as_python_does() -> None:
+def test_the_compiled_pass_reads_a_swarms_bundles_as_python_does(monkeypatch: pytest.MonkeyPatch) -> None:
     assert len(BUNDLES) >= 100
     for payload in BUNDLES + CRAFTED:
         fast = wire._dradio_compiled(payload)
         assert fast is not None, msgpack.unpackb(payload)  # the usual bundle: never left to Python
         assert value(fast) == value(python_decode(payload))
         assert outcome(decode, payload) == ("ok", value(fast))
+    compiled = wire._dradio_compiled
+    calls: list[bytes] = []
+    monkeypatch.setattr(wire, "_dradio_compiled", lambda p: calls.append(p) or compiled(p))
+    decode(BUNDLES[0])
+    assert calls == [BUNDLES[0]]  # wire.decode takes the compiled pass first
 
 
 def test_every_mutation_of_a_bundle_gives_the_python_paths_value_or_error() -> None:

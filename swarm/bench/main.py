@@ -69,7 +69,6 @@ from typing import Any, Callable
 import numpy as np
 
 from swarm.bench import transcription
-from swarm.bench.decode import REPEATS as REPEATS_DECODE
 from swarm.bench.decode import decode_figures
 from swarm.bench.scale import scale_figures
 from swarm.bench.scale_zenoh import zenoh_scale_figures
@@ -294,7 +293,7 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
     out.update(bench_zenoh(sc, out["mission_wall_s"]))
     out.update(bench_netem(sc, quick))
     out.update(bench_fusion(sc))
-    out.update(decode_figures(2 if quick else REPEATS_DECODE))
+    out.update(decode_figures(2) if quick else decode_figures())
     out.update(sweep_throughput(quick))
     out.update(search_quality())
     out.update(scale_figures(steps=10 if quick else 100))

@@ -171,6 +171,18 @@ read_int(Reader *r, int64_t *out)
     return 1;
 }
 
+/* The len bytes after an h-byte header: at *s, their count in *n. */
+static int
+take(Reader *r, Py_ssize_t h, uint64_t len, const char **s, Py_ssize_t *n)
+{
+    if (!need(r, h) || (uint64_t)(r->end - r->p - h) < len)
+        return 0;
+    *s = (const char *)r->p + h;
+    *n = (Py_ssize_t)len;
+    r->p += h + len;
+    return 1;
+}
+
 /* A str header: its bytes at *s, their count in *n. */
 static int
 read_str(Reader *r, const char **s, Py_ssize_t *n)
@@ -190,12 +202,7 @@ read_str(Reader *r, const char **s, Py_ssize_t *n)
     } else {
         return 0;
     }
-    if (!need(r, h + (Py_ssize_t)len))
-        return 0;
-    *s = (const char *)r->p + h;
-    *n = (Py_ssize_t)len;
-    r->p += h + len;
-    return 1;
+    return take(r, h, len, s, n);
 }
 
 static int
@@ -207,13 +214,7 @@ read_bin(Reader *r, const char **s, Py_ssize_t *n)
     int w = c == 0xc4 ? 1 : c == 0xc5 ? 2 : c == 0xc6 ? 4 : 0;
     if (w == 0 || !need(r, 1 + w))
         return 0;
-    uint64_t len = be(r->p + 1, w);
-    if (!need(r, 1 + w + (Py_ssize_t)len))
-        return 0;
-    *s = (const char *)r->p + 1 + w;
-    *n = (Py_ssize_t)len;
-    r->p += 1 + w + len;
-    return 1;
+    return take(r, 1 + w, be(r->p + 1, w), s, n);
 }
 
 /* An array or map header (map: is_map), its count in *n. */

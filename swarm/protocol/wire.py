@@ -260,15 +260,12 @@ def _drecord(x: Any) -> ObsRecord:
     raw, width = items[3], 4 if len(items) == 4 else 8
     if not isinstance(raw, bytes) or len(raw) % (2 * width) or not 6 * width <= len(raw) <= 8 * MAX_ITEMS:
         raise WireError("schema", "record numbers: expected 6 + 2 n numbers")
-    head, detections = _record_numbers(raw, width)
-    return ObsRecord(
-        _str(items[0], "origin"), _int(items[1], "seq"), _int(items[2], "step"),
-        Pose(*head[:4]), Gimbal(*head[4:]), detections,
-    )
+    numbers = _record_numbers(raw, width)
+    return ObsRecord(_str(items[0], "origin"), _int(items[1], "seq"), _int(items[2], "step"), *numbers)
 
 
-def _record_numbers(raw: bytes, width: int) -> tuple[tuple[float, ...], np.ndarray]:
-    """A record's numbers block (its size checked): the pose and gimbal, and the detections; finite."""
+def _record_numbers(raw: bytes, width: int) -> tuple[Pose, Gimbal, np.ndarray]:
+    """A record's numbers block (its size checked): its pose, gimbal and detections, all finite."""
     head = _RECORD_HEADS[width].unpack_from(raw)  # floats, as numpy's cast gives them
     if not all(map(math.isfinite, head)):
         raise WireError("nonfinite", "record")
@@ -278,7 +275,7 @@ def _record_numbers(raw: bytes, width: int) -> tuple[tuple[float, ...], np.ndarr
         if not np.all(np.isfinite(detections)):
             raise WireError("nonfinite", "record")
         detections = detections.reshape(-1, 2)
-    return head, detections
+    return Pose(*head[:4]), Gimbal(*head[4:]), detections
 
 
 def _dmode(x: Any) -> UavMode:
@@ -447,16 +444,12 @@ def _dradio_compiled(payload: bytes) -> tuple[RadioBundle, float] | None:
     aside, and refuses anything else: None, and the Python path decodes
     it). The values and errors are :func:`_dradio`'s, checked in its order
     (the records, then the pose, then the send time): at 64 UAVs every
-    agent decodes 63 bundles a step, and this is a third of the time."""
+    agent decodes 63 bundles a step."""
     got = _wirec.radio_fields(payload, _last_origins[0], len(MODES), VERSION, MAX_ITEMS)
     if got is None:
         return None
     sender, step, mode, raws, columns, pose_block, sent_s = got
-    records = tuple(
-        ObsRecord(origin, seq, k, Pose(*head[:4]), Gimbal(*head[4:]), detections)
-        for origin, seq, k, raw, width in raws
-        for head, detections in (_record_numbers(raw, width),)
-    )
+    records = tuple(ObsRecord(origin, seq, k, *_record_numbers(raw, width)) for origin, seq, k, raw, width in raws)
     digest = Digest()
     if columns is not None:
         _last_origins[0] = columns[0]
